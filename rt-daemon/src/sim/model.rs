@@ -1,0 +1,393 @@
+//! The leg model's parameters, loaded from TOML (`design/model.md`).
+//!
+//! Parsing is strict: every field is required and unknown fields are refused (a typo must not
+//! silently fall back to a default), and [`Model::validate`] refuses non-finite numbers,
+//! non-positive masses, lengths and time steps, and negative stiffnesses. Every error names the
+//! file, the field and the problem.
+
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// The default model's TOML, compiled in.
+pub const DEFAULT_MODEL_TOML: &str = include_str!("../../../models/default.toml");
+/// The hardware twin's TOML, compiled in.
+pub const HARDWARE_TWIN_TOML: &str = include_str!("../../../models/hardware-twin.toml");
+
+/// Why a model cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    /// The file cannot be read.
+    #[error("{path}: cannot read the model file: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The TOML is malformed, a field is missing or unknown, or has the wrong type.
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message, which names the field and its line.
+        message: String,
+    },
+    /// A field's value is out of range.
+    #[error("{path}: field `{field}`: {problem}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// The field, as `table.key`.
+        field: String,
+        /// What is wrong.
+        problem: String,
+    },
+}
+
+/// The leg model.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Model {
+    /// Model name, e.g. `scarleth-estimate`.
+    pub name: String,
+    /// Gravity, m/s² (acting along −z).
+    pub gravity_mps2: f64,
+    /// Default integration substep, s; must divide the 1 ms control tick.
+    pub substep_s: f64,
+    /// Constant upward force on the base (the paper's payload springs), N.
+    pub compensation_force_n: f64,
+    /// The base on its gliders.
+    pub base: Base,
+    /// Hip to knee.
+    pub thigh: Segment,
+    /// Knee to foot centre.
+    pub shank: Segment,
+    /// The foot.
+    pub foot: Foot,
+    /// The series elastic actuators.
+    pub sea: Sea,
+    /// The motor drives.
+    pub drive: DriveParams,
+    /// The mechanical joint stops.
+    pub joint_stops: JointStops,
+    /// Ground contact.
+    pub ground: Ground,
+    /// Sensor imperfections.
+    pub sensors: SensorModel,
+}
+
+/// The base (hip joint), moving in x and z, pitch blocked.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Base {
+    /// Mass moving with the base, kg.
+    pub mass_kg: f64,
+}
+
+/// A leg segment.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Segment {
+    /// Joint to joint (or to foot centre), m.
+    pub length_m: f64,
+    /// Mass, kg.
+    pub mass_kg: f64,
+    /// Centre of mass distance from the proximal joint, m.
+    pub com_m: f64,
+    /// Rotational inertia about the centre of mass, kg·m².
+    pub inertia_kgm2: f64,
+}
+
+/// The foot, a point with a radius.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Foot {
+    /// Radius, m: the contact point lies this far below the foot centre.
+    pub radius_m: f64,
+}
+
+/// The series elastic actuators.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sea {
+    /// Hip spring, Nm/rad.
+    pub hip_stiffness_nm_per_rad: f64,
+    /// Knee spring, Nm/rad.
+    pub knee_stiffness_nm_per_rad: f64,
+    /// Motor rotor and gear inertia reflected to the joint side, kg·m².
+    pub motor_inertia_kgm2: f64,
+}
+
+/// The drive's motor-velocity mode.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DriveParams {
+    /// Stiffness on the integrated velocity error, Nm/rad.
+    pub kp_nm_per_rad: f64,
+    /// Velocity-error gain, Nm·s/rad.
+    pub kv_nms_per_rad: f64,
+    /// Torque limit, Nm.
+    pub tau_max_nm: f64,
+    /// Power limit, W.
+    pub p_max_w: f64,
+    /// Velocity command limit, rad/s.
+    pub w_max_radps: f64,
+    /// Whole control ticks between a command and its effect.
+    pub delay_ticks: u32,
+}
+
+/// The joint stops, a stiff spring-damper beyond each end of the range.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointStops {
+    /// Hip lower end, rad.
+    pub hip_min_rad: f64,
+    /// Hip upper end, rad.
+    pub hip_max_rad: f64,
+    /// Knee lower end, rad.
+    pub knee_min_rad: f64,
+    /// Knee upper end, rad.
+    pub knee_max_rad: f64,
+    /// Stop stiffness, Nm/rad.
+    pub stiffness_nm_per_rad: f64,
+    /// Stop damping, Nm·s/rad.
+    pub damping_nms_per_rad: f64,
+}
+
+/// Hunt–Crossley normal contact with stick–slip friction.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Ground {
+    /// Normal stiffness k, N/m^1.5.
+    pub stiffness: f64,
+    /// Hunt–Crossley damping b, s/m.
+    pub damping_s_per_m: f64,
+    /// Coulomb friction coefficient μ.
+    pub friction: f64,
+    /// Stick anchor spring, N/m.
+    pub tangential_stiffness_n_per_m: f64,
+    /// Stick anchor damping, N·s/m.
+    pub tangential_damping_ns_per_m: f64,
+}
+
+/// Sensor noise and quantisation, applied to what the controller reads (not to the state).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorModel {
+    /// Encoder noise standard deviation, rad.
+    pub position_noise_rad: f64,
+    /// Wire-sensor noise standard deviation, m.
+    pub position_noise_m: f64,
+    /// Velocity noise standard deviation, rad/s or m/s.
+    pub velocity_noise: f64,
+    /// Encoder quantisation step, rad (0: none).
+    pub encoder_resolution_rad: f64,
+    /// Wire-sensor quantisation step, m (0: none).
+    pub wire_resolution_m: f64,
+    /// Seed of the noise generator.
+    pub seed: u64,
+}
+
+impl Model {
+    /// The built-in default model ("scarleth-estimate").
+    pub fn default_model() -> Self {
+        Self::from_toml_str(DEFAULT_MODEL_TOML, Path::new("models/default.toml"))
+            .expect("the compiled-in default model is valid")
+    }
+
+    /// The built-in hardware twin.
+    pub fn hardware_twin() -> Self {
+        Self::from_toml_str(HARDWARE_TWIN_TOML, Path::new("models/hardware-twin.toml"))
+            .expect("the compiled-in hardware twin is valid")
+    }
+
+    /// `default`, `hardware-twin`, or a path to a model file (relative to `base_dir`).
+    pub fn by_name_or_path(spec: &str, base_dir: &Path) -> Result<Self, ModelError> {
+        match spec {
+            "default" | "scarleth-estimate" => Ok(Self::default_model()),
+            "hardware-twin" | "twin" => Ok(Self::hardware_twin()),
+            path => Self::load(&base_dir.join(path)),
+        }
+    }
+
+    /// Reads, parses and validates a model file.
+    pub fn load(path: &Path) -> Result<Self, ModelError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Read { path: path.into(), source })?;
+        Self::from_toml_str(&text, path)
+    }
+
+    /// Parses and validates model TOML; `path` is only used in messages.
+    pub fn from_toml_str(text: &str, path: &Path) -> Result<Self, ModelError> {
+        let model: Model =
+            toml::from_str(text).map_err(|e| ModelError::Parse { path: path.into(), message: e.to_string() })?;
+        model.validate(path)?;
+        Ok(model)
+    }
+
+    /// Checks every field; the first problem found is returned.
+    pub fn validate(&self, path: &Path) -> Result<(), ModelError> {
+        let mut v = Validator { path, first: None };
+        v.positive("gravity_mps2", self.gravity_mps2);
+        v.positive("substep_s", self.substep_s);
+        v.divides_tick("substep_s", self.substep_s);
+        v.finite("compensation_force_n", self.compensation_force_n);
+        v.positive("base.mass_kg", self.base.mass_kg);
+        for (name, s) in [("thigh", &self.thigh), ("shank", &self.shank)] {
+            v.positive(&format!("{name}.length_m"), s.length_m);
+            v.positive(&format!("{name}.mass_kg"), s.mass_kg);
+            v.non_negative(&format!("{name}.com_m"), s.com_m);
+            v.positive(&format!("{name}.inertia_kgm2"), s.inertia_kgm2);
+        }
+        v.non_negative("foot.radius_m", self.foot.radius_m);
+        v.positive("sea.hip_stiffness_nm_per_rad", self.sea.hip_stiffness_nm_per_rad);
+        v.positive("sea.knee_stiffness_nm_per_rad", self.sea.knee_stiffness_nm_per_rad);
+        v.positive("sea.motor_inertia_kgm2", self.sea.motor_inertia_kgm2);
+        let d = &self.drive;
+        v.non_negative("drive.kp_nm_per_rad", d.kp_nm_per_rad);
+        v.non_negative("drive.kv_nms_per_rad", d.kv_nms_per_rad);
+        v.positive("drive.tau_max_nm", d.tau_max_nm);
+        v.positive("drive.p_max_w", d.p_max_w);
+        v.positive("drive.w_max_radps", d.w_max_radps);
+        if d.delay_ticks > MAX_DELAY_TICKS as u32 {
+            v.fail("drive.delay_ticks", format!("must be at most {MAX_DELAY_TICKS}, got {}", d.delay_ticks));
+        }
+        let j = &self.joint_stops;
+        v.finite("joint_stops.hip_min_rad", j.hip_min_rad);
+        v.finite("joint_stops.hip_max_rad", j.hip_max_rad);
+        v.finite("joint_stops.knee_min_rad", j.knee_min_rad);
+        v.finite("joint_stops.knee_max_rad", j.knee_max_rad);
+        if j.hip_min_rad >= j.hip_max_rad {
+            v.fail("joint_stops.hip_max_rad", "must be greater than hip_min_rad".into());
+        }
+        if j.knee_min_rad >= j.knee_max_rad {
+            v.fail("joint_stops.knee_max_rad", "must be greater than knee_min_rad".into());
+        }
+        v.non_negative("joint_stops.stiffness_nm_per_rad", j.stiffness_nm_per_rad);
+        v.non_negative("joint_stops.damping_nms_per_rad", j.damping_nms_per_rad);
+        let g = &self.ground;
+        v.non_negative("ground.stiffness", g.stiffness);
+        v.non_negative("ground.damping_s_per_m", g.damping_s_per_m);
+        v.non_negative("ground.friction", g.friction);
+        v.non_negative("ground.tangential_stiffness_n_per_m", g.tangential_stiffness_n_per_m);
+        v.non_negative("ground.tangential_damping_ns_per_m", g.tangential_damping_ns_per_m);
+        let s = &self.sensors;
+        v.non_negative("sensors.position_noise_rad", s.position_noise_rad);
+        v.non_negative("sensors.position_noise_m", s.position_noise_m);
+        v.non_negative("sensors.velocity_noise", s.velocity_noise);
+        v.non_negative("sensors.encoder_resolution_rad", s.encoder_resolution_rad);
+        v.non_negative("sensors.wire_resolution_m", s.wire_resolution_m);
+        match v.first {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// Total moving mass, kg.
+    pub fn total_mass_kg(&self) -> f64 {
+        self.base.mass_kg + self.thigh.mass_kg + self.shank.mass_kg
+    }
+
+    /// The controller's view of the geometry.
+    pub fn geometry(&self) -> controller_core::kinematics::LegGeometry {
+        controller_core::kinematics::LegGeometry {
+            l1_m: self.thigh.length_m,
+            l2_m: self.shank.length_m,
+            r_foot_m: self.foot.radius_m,
+        }
+    }
+
+    /// Substeps per 1 ms tick at substep `dt`.
+    pub fn substeps_per_tick(dt: f64) -> usize {
+        (TICK_S / dt).round().max(1.0) as usize
+    }
+}
+
+/// The control tick, s.
+pub const TICK_S: f64 = 1e-3;
+/// Longest drive delay the simulator models, ticks.
+pub const MAX_DELAY_TICKS: usize = 8;
+
+struct Validator<'a> {
+    path: &'a Path,
+    first: Option<ModelError>,
+}
+
+impl Validator<'_> {
+    fn fail(&mut self, field: &str, problem: String) {
+        if self.first.is_none() {
+            self.first = Some(ModelError::Invalid { path: self.path.into(), field: field.into(), problem });
+        }
+    }
+
+    fn finite(&mut self, field: &str, v: f64) -> bool {
+        if !v.is_finite() {
+            self.fail(field, format!("must be a finite number, got {v}"));
+            return false;
+        }
+        true
+    }
+
+    fn positive(&mut self, field: &str, v: f64) {
+        if self.finite(field, v) && v <= 0.0 {
+            self.fail(field, format!("must be positive, got {v}"));
+        }
+    }
+
+    fn non_negative(&mut self, field: &str, v: f64) {
+        if self.finite(field, v) && v < 0.0 {
+            self.fail(field, format!("must not be negative, got {v}"));
+        }
+    }
+
+    fn divides_tick(&mut self, field: &str, dt: f64) {
+        if dt.is_finite() && dt > 0.0 {
+            let n = TICK_S / dt;
+            if dt > TICK_S || (n - n.round()).abs() > 1e-6 * n {
+                self.fail(field, format!("must divide the 1 ms control tick into whole substeps, got {dt}"));
+            }
+        }
+    }
+}
+
+/// Checks a substep given somewhere other than a model file (e.g. a scenario).
+pub fn validate_substep(path: &Path, field: &str, dt: f64) -> Result<(), ModelError> {
+    let mut v = Validator { path, first: None };
+    v.positive(field, dt);
+    v.divides_tick(field, dt);
+    v.first.map_or(Ok(()), Err)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_models_are_valid() {
+        let d = Model::default_model();
+        assert_eq!(d.name, "scarleth-estimate");
+        assert!((d.total_mass_kg() - 6.5).abs() < 1e-12);
+        assert_eq!(Model::hardware_twin().name, "hardware-twin");
+    }
+
+    fn err(text: &str) -> String {
+        Model::from_toml_str(text, Path::new("bad.toml")).expect_err("must be refused").to_string()
+    }
+
+    #[test]
+    fn bad_models_are_refused_with_file_field_and_problem() {
+        let m = err(&DEFAULT_MODEL_TOML.replace("mass_kg = 0.8", "mass_kg = -0.8"));
+        assert!(m.contains("bad.toml") && m.contains("thigh.mass_kg") && m.contains("positive"), "{m}");
+        let m = err(&DEFAULT_MODEL_TOML.replace("hip_stiffness_nm_per_rad = 70.0", "hip_stiffness_nm_per_rad = -70.0"));
+        assert!(m.contains("sea.hip_stiffness_nm_per_rad") && m.contains("positive"), "{m}");
+        let m = err(&DEFAULT_MODEL_TOML.replace("friction = 0.8", "friction = nan"));
+        assert!(m.contains("ground.friction") && m.contains("finite"), "{m}");
+        let m = err(&DEFAULT_MODEL_TOML.replace("com_m = 0.10", "com_m = inf"));
+        assert!(m.contains("shank.com_m") && m.contains("finite"), "{m}");
+        let m = err(&DEFAULT_MODEL_TOML.replace("radius_m = 0.02", "radius_m = 0.02\nradius_mm = 20"));
+        assert!(m.contains("bad.toml") && m.contains("unknown field") && m.contains("radius_mm"), "{m}");
+        let m = err(&DEFAULT_MODEL_TOML.replace("tau_max_nm = 30.0\n", ""));
+        assert!(m.contains("bad.toml") && m.contains("missing field") && m.contains("tau_max_nm"), "{m}");
+        let m = err(&DEFAULT_MODEL_TOML.replace("substep_s = 2.5e-4", "substep_s = 3e-4"));
+        assert!(m.contains("substep_s") && m.contains("divide"), "{m}");
+    }
+}
