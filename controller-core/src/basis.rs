@@ -38,7 +38,12 @@ impl GaussianBasis {
     }
 
     /// As [`GaussianBasis::new`] with the width multiplied by `width_scale`.
-    pub fn with_width(start: f64, end: f64, count: usize, width_scale: f64) -> Result<Self, BasisError> {
+    pub fn with_width(
+        start: f64,
+        end: f64,
+        count: usize,
+        width_scale: f64,
+    ) -> Result<Self, BasisError> {
         if count == 0 || count > MAX_BASIS {
             return Err(BasisError::Count);
         }
@@ -48,12 +53,22 @@ impl GaussianBasis {
         if !(width_scale.is_finite() && width_scale > 0.0) {
             return Err(BasisError::Width);
         }
-        Ok(Self { start, end, count, width_scale })
+        Ok(Self {
+            start,
+            end,
+            count,
+            width_scale,
+        })
     }
 
     /// One constant basis function: a scalar parameter.
     pub const fn constant() -> Self {
-        Self { start: 0.0, end: 0.0, count: 1, width_scale: 1.0 }
+        Self {
+            start: 0.0,
+            end: 0.0,
+            count: 1,
+            width_scale: 1.0,
+        }
     }
 
     /// Number of basis functions M.
@@ -157,8 +172,14 @@ mod tests {
     #[test]
     fn rejects_bad_definitions() {
         assert_eq!(GaussianBasis::new(0.0, 0.3, 0), Err(BasisError::Count));
-        assert_eq!(GaussianBasis::new(0.0, 0.3, MAX_BASIS + 1), Err(BasisError::Count));
+        assert_eq!(
+            GaussianBasis::new(0.0, 0.3, MAX_BASIS + 1),
+            Err(BasisError::Count)
+        );
         assert_eq!(GaussianBasis::new(0.3, 0.0, 5), Err(BasisError::Interval));
-        assert_eq!(GaussianBasis::with_width(0.0, 0.3, 5, 0.0), Err(BasisError::Width));
+        assert_eq!(
+            GaussianBasis::with_width(0.0, 0.3, 5, 0.0),
+            Err(BasisError::Width)
+        );
     }
 }

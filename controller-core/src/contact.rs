@@ -13,11 +13,21 @@ pub struct ContactConfig {
     pub off_rad: f64,
     /// Consecutive ticks a change must persist before it is reported. Default 2.
     pub debounce_ticks: u8,
+    /// A touchdown is only accepted while the foot, by the wire sensors and the leg's
+    /// kinematics, is at most this high above the ground, m. Default 0.03 m. This plausibility
+    /// gate keeps the swing of the shank in flight (which deflects the knee spring too) from
+    /// reading as a touchdown; the deflection stays the contact signal, as on the robot.
+    pub max_touchdown_height_m: f64,
 }
 
 impl Default for ContactConfig {
     fn default() -> Self {
-        Self { on_rad: 0.04, off_rad: 0.02, debounce_ticks: 2 }
+        Self {
+            on_rad: 0.04,
+            off_rad: 0.02,
+            debounce_ticks: 2,
+            max_touchdown_height_m: 0.03,
+        }
     }
 }
 
@@ -41,7 +51,11 @@ pub struct ContactDetector {
 impl ContactDetector {
     /// A detector in the given initial state.
     pub fn new(config: ContactConfig, in_contact: bool) -> Self {
-        Self { config, in_contact, pending: 0 }
+        Self {
+            config,
+            in_contact,
+            pending: 0,
+        }
     }
 
     /// The debounced contact state.
@@ -55,14 +69,18 @@ impl ContactDetector {
         self.pending = 0;
     }
 
-    /// Feed one tick's knee deflection φ_mot − φ_joint, rad; returns the event, if any.
-    /// A non-finite deflection changes nothing.
-    pub fn update(&mut self, knee_deflection_rad: f64) -> Option<ContactEvent> {
+    /// Feed one tick's knee deflection φ_mot − φ_joint, rad, and the foot's height above the
+    /// ground, m; returns the event, if any. Non-finite input changes nothing.
+    pub fn update(&mut self, knee_deflection_rad: f64, foot_height_m: f64) -> Option<ContactEvent> {
         let d = libm::fabs(knee_deflection_rad);
-        if !d.is_finite() {
+        if !d.is_finite() || !foot_height_m.is_finite() {
             return None;
         }
-        let wants_change = if self.in_contact { d < self.config.off_rad } else { d > self.config.on_rad };
+        let wants_change = if self.in_contact {
+            d < self.config.off_rad
+        } else {
+            d > self.config.on_rad && foot_height_m <= self.config.max_touchdown_height_m
+        };
         if !wants_change {
             self.pending = 0;
             return None;
@@ -73,7 +91,11 @@ impl ContactDetector {
         }
         self.pending = 0;
         self.in_contact = !self.in_contact;
-        Some(if self.in_contact { ContactEvent::Touchdown } else { ContactEvent::LiftOff })
+        Some(if self.in_contact {
+            ContactEvent::Touchdown
+        } else {
+            ContactEvent::LiftOff
+        })
     }
 }
 
@@ -84,15 +106,19 @@ mod tests {
     #[test]
     fn debounced_hysteresis() {
         let mut c = ContactDetector::new(ContactConfig::default(), false);
-        assert_eq!(c.update(0.1), None); // one tick is a spike
-        assert_eq!(c.update(0.0), None);
-        assert_eq!(c.update(0.1), None);
-        assert_eq!(c.update(0.1), Some(ContactEvent::Touchdown));
-        assert_eq!(c.update(0.03), None); // inside the hysteresis band
-        assert_eq!(c.update(0.03), None);
-        assert_eq!(c.update(-0.01), None);
-        assert_eq!(c.update(0.01), Some(ContactEvent::LiftOff));
-        assert_eq!(c.update(f64::NAN), None);
+        assert_eq!(c.update(0.1, 0.0), None); // one tick is a spike
+        assert_eq!(c.update(0.0, 0.0), None);
+        assert_eq!(c.update(0.1, 0.0), None);
+        assert_eq!(c.update(0.1, 0.0), Some(ContactEvent::Touchdown));
+        assert_eq!(c.update(0.03, 0.0), None); // inside the hysteresis band
+        assert_eq!(c.update(0.03, 0.0), None);
+        assert_eq!(c.update(-0.01, 0.0), None);
+        assert_eq!(c.update(0.01, 0.0), Some(ContactEvent::LiftOff));
+        assert_eq!(c.update(f64::NAN, 0.0), None);
+        assert!(!c.in_contact());
+        // a deflected knee high in the air is the swing, not a touchdown
+        assert_eq!(c.update(0.2, 0.2), None);
+        assert_eq!(c.update(0.2, 0.2), None);
         assert!(!c.in_contact());
     }
 }

@@ -46,6 +46,13 @@ pub struct JumpConfig {
     pub hip: SeaGains,
     /// Knee SEA gains.
     pub knee: SeaGains,
+    /// Hip gains in flight (softer: see [`SeaGains::flight`]).
+    pub flight_hip: SeaGains,
+    /// Knee gains in flight.
+    pub flight_knee: SeaGains,
+    /// Time over which the flight posture target moves from the lift-off posture to the
+    /// landing posture, s. Default 0.1 s.
+    pub posture_ramp_s: f64,
     /// Contact detection.
     pub contact: ContactConfig,
     /// Safety limits.
@@ -59,6 +66,13 @@ pub struct JumpConfig {
     /// Weight the leg carries while standing, N (fed forward in prepare and stopping):
     /// m·g − F_compensation. Default 6.5 kg · 9.81 m/s².
     pub weight_n: f64,
+    /// Stiffness of the virtual leg spring that absorbs the landing (stopping phase), N/m.
+    /// Default 1500 N/m.
+    pub landing_stiffness_n_per_m: f64,
+    /// Vertical damping of the landing, N·s/m. Default 200 N·s/m (about critical for 6.5 kg).
+    pub landing_damping_ns_per_m: f64,
+    /// Horizontal damping of the landing, N·s/m. Default 100 N·s/m.
+    pub landing_damping_x_ns_per_m: f64,
     /// Leg length of the flight/landing posture, m. Default 0.42 m.
     pub landing_leg_length_m: f64,
     /// Leg angle of the landing posture, rad. Default 0.
@@ -84,12 +98,18 @@ impl Default for JumpConfig {
             geometry: LegGeometry::default(),
             hip: SeaGains::default(),
             knee: SeaGains::default(),
+            flight_hip: SeaGains::flight(),
+            flight_knee: SeaGains::flight(),
+            posture_ramp_s: 0.1,
             contact: ContactConfig::default(),
             limits: SafetyLimits::default(),
             thrust_duration_s: 0.3,
             start_height_m: 0.4,
             start_leg_angle_rad: 0.0,
             weight_n: 6.5 * 9.81,
+            landing_stiffness_n_per_m: 1500.0,
+            landing_damping_ns_per_m: 200.0,
+            landing_damping_x_ns_per_m: 100.0,
             landing_leg_length_m: 0.42,
             landing_leg_angle_rad: 0.0,
             settle_speed_mps: 0.02,
@@ -128,9 +148,12 @@ pub struct JumpRecord {
     pub x_foot_thrust_start_m: f64,
     /// Lift-off was detected during the thrust (else the flight phase began at t_N).
     pub lift_off: bool,
-    /// Thrust time of lift-off (or t_N), s.
+    /// Lift-off was detected at all: during the thrust, or after t_N when the springs were
+    /// still unwinding.
+    pub left_ground: bool,
+    /// Time of lift-off since the thrust began (t_N if it never left the ground), s.
     pub t_lift_off_s: f64,
-    /// Base z at lift-off (or at t_N), m.
+    /// Base z at lift-off (at t_N if it never left the ground), m.
     pub z_lo_m: f64,
     /// Highest base z in flight, m.
     pub z_ap_m: f64,
@@ -172,6 +195,8 @@ pub struct JumpController {
     contact: ContactDetector,
     safety: Safety,
     record: JumpRecord,
+    /// Where the flight posture ramp starts (the joints at lift-off).
+    ramp_from: Joints,
 }
 
 /// Policy dimensions of the jump: hip and knee desired motor velocity, M = 5 each over
@@ -179,15 +204,20 @@ pub struct JumpController {
 pub const JUMP_BASIS_PER_JOINT: usize = 5;
 
 /// The hand-made initial policy (paper, IV-A-2: "biased towards a trajectory with lift-off at
-/// the end of the policy execution"): the knee motor extends with a velocity that ramps up over
-/// the thrust while the hip motor swings the thigh back to keep the foot under the hip, so the
-/// leg straightens slowly and the foot leaves the ground near t_N. Desired motor velocities in
-/// rad/s at the five basis centres (0, 0.075, 0.15, 0.225, 0.3 s).
+/// the end of the policy execution"): the knee motor extends with a velocity that stays small
+/// for the first half of the thrust and then ramps up steeply, while the hip motor turns back at
+/// about half the knee's rate so that the foot stays under the hip (the crouch is φ_hip = α,
+/// φ_knee = −2α). On the default model the foot leaves the ground just before t_N with a jump of
+/// about 5 cm (the paper's initial jump: 47 mm). Weights at the basis centres 0, 75, 150, 225 and
+/// 300 ms: [`INITIAL_JUMP_THETA`].
 pub fn initial_jump_policy(thrust_duration_s: f64) -> Policy {
     let basis = GaussianBasis::new(0.0, thrust_duration_s, JUMP_BASIS_PER_JOINT)
         .unwrap_or(GaussianBasis::constant());
-    let mut p = Policy::new(&[PolicyDim::uniform(basis, 0.0), PolicyDim::uniform(basis, 0.0)])
-        .expect("two dimensions fit MAX_DIMS");
+    let mut p = Policy::new(&[
+        PolicyDim::uniform(basis, 0.0),
+        PolicyDim::uniform(basis, 0.0),
+    ])
+    .expect("two dimensions fit MAX_DIMS");
     let theta = INITIAL_JUMP_THETA;
     if p.set_parameters(&theta).is_err() {
         // a constant basis (bad duration) has fewer parameters: keep zeros
@@ -197,7 +227,7 @@ pub fn initial_jump_policy(thrust_duration_s: f64) -> Policy {
 
 /// The initial policy's parameters: hip motor velocities then knee motor velocities, rad/s.
 pub const INITIAL_JUMP_THETA: [f64; 2 * JUMP_BASIS_PER_JOINT] =
-    [-0.5, -1.0, -1.5, -2.5, -3.5, 1.0, 2.0, 3.0, 5.0, 7.0];
+    [0.0, -0.3, -0.8, -2.8, -6.0, 0.0, 0.55, 1.65, 5.5, 12.0];
 
 impl JumpController {
     /// A controller that will play `policy` (two dimensions: hip, knee) over the thrust.
@@ -233,6 +263,7 @@ impl JumpController {
             phase_time_s: 0.0,
             still_time_s: 0.0,
             record: JumpRecord::default(),
+            ramp_from: start_posture,
         })
     }
 
@@ -280,8 +311,13 @@ impl JumpController {
     }
 
     fn control(&mut self, s: &Sensors, dt_s: f64) -> Command {
-        let dt_s = if dt_s.is_finite() && dt_s > 0.0 { dt_s } else { 0.0 };
-        let event = self.contact.update(s.deflection_rad().knee);
+        let dt_s = if dt_s.is_finite() && dt_s > 0.0 {
+            dt_s
+        } else {
+            0.0
+        };
+        let foot_height = s.z_m + self.config.geometry.foot_contact(s.joint_rad).y;
+        let event = self.contact.update(s.deflection_rad().knee, foot_height);
         self.phase_time_s += dt_s;
         let c = self.config;
         match self.phase {
@@ -298,38 +334,51 @@ impl JumpController {
                 let lifted = event == Some(ContactEvent::LiftOff) && s.dz_mps > 0.0;
                 if lifted || self.phase_time_s > c.thrust_duration_s {
                     self.record.lift_off = lifted;
+                    self.record.left_ground = lifted;
                     self.record.t_lift_off_s = self.phase_time_s.min(c.thrust_duration_s);
                     self.record.z_lo_m = s.z_m;
                     self.record.z_ap_m = s.z_m;
+                    self.ramp_from = s.joint_rad;
                     self.enter(JumpPhase::Flight);
-                    return self.hold(s, self.landing_posture, false);
+                    return self.fly(s);
                 }
                 self.thrust_command(s)
             }
             JumpPhase::Flight => {
+                if !self.record.left_ground && event == Some(ContactEvent::LiftOff) {
+                    // t_N passed on the ground; the jump's real lift-off is now
+                    self.record.left_ground = true;
+                    self.record.t_lift_off_s = c.thrust_duration_s + self.phase_time_s;
+                    self.record.z_lo_m = s.z_m;
+                    self.record.z_ap_m = s.z_m;
+                }
                 self.record.z_ap_m = self.record.z_ap_m.max(s.z_m);
-                let landed = self.contact.in_contact() && s.dz_mps <= 0.0;
+                let landed =
+                    self.record.left_ground && self.contact.in_contact() && s.dz_mps <= 0.0;
                 if landed {
                     self.record.touchdown = true;
                     self.record.x_td_m = s.x_m;
                     self.record.x_foot_td_m = s.x_m + c.geometry.foot_centre(s.joint_rad).x;
                     self.enter(JumpPhase::Stopping);
-                    return self.hold(s, self.landing_posture, true);
+                    return self.absorb(s);
                 }
                 if self.phase_time_s >= c.flight_timeout_s {
                     self.enter(JumpPhase::Done);
                 }
-                self.hold(s, self.landing_posture, false)
+                self.fly(s)
             }
             JumpPhase::Stopping => {
                 if self.is_still(s, dt_s) || self.phase_time_s >= c.stopping_timeout_s {
                     self.enter(JumpPhase::Done);
                 }
-                self.hold(s, self.landing_posture, true)
+                self.absorb(s)
             }
             JumpPhase::Done => {
-                let standing = self.contact.in_contact();
-                self.hold(s, self.landing_posture, standing)
+                if self.contact.in_contact() {
+                    self.absorb(s)
+                } else {
+                    self.fly(s)
+                }
             }
         }
     }
@@ -364,6 +413,39 @@ impl JumpController {
         self.still_time_s >= c.settle_time_s
     }
 
+    /// Soft joint position control along the ramp from the lift-off posture to the landing
+    /// posture.
+    fn fly(&self, s: &Sensors) -> Command {
+        let c = &self.config;
+        let k = if c.posture_ramp_s > 0.0 {
+            (self.phase_time_s / c.posture_ramp_s).min(1.0)
+        } else {
+            1.0
+        };
+        let (a, b) = (self.ramp_from, self.landing_posture);
+        let target = Joints::new(a.hip + k * (b.hip - a.hip), a.knee + k * (b.knee - a.knee));
+        position_command(s, target, Joints::default(), &c.flight_hip, &c.flight_knee)
+    }
+
+    /// Absorbs the landing with a damped virtual leg spring between foot and hip (torque mode,
+    /// the same Jacobian-transpose mapping as the hopping stance): F_z = weight +
+    /// k·(l_land − l) − d·ż, F_x = −d_x·ẋ within the friction cone.
+    fn absorb(&self, s: &Sensors) -> Command {
+        let c = &self.config;
+        let g = &c.geometry;
+        let length = -g.foot_contact(s.joint_rad).y;
+        let fz = (c.weight_n + c.landing_stiffness_n_per_m * (c.landing_leg_length_m - length)
+            - c.landing_damping_ns_per_m * s.dz_mps)
+            .max(0.0);
+        let fx = (-c.landing_damping_x_ns_per_m * s.dx_mps).clamp(-0.5 * fz, 0.5 * fz);
+        let torque = g.torques_for_foot_force(s.joint_rad, Vector2::new(fx, fz));
+        let (hs, ks) = sea_states(s);
+        Command::new(
+            c.hip.motor_velocity(&hs, JointMode::Torque(torque.hip)),
+            c.knee.motor_velocity(&ks, JointMode::Torque(torque.knee)),
+        )
+    }
+
     /// Joint position control to `posture`; on the ground the weight is fed forward.
     fn hold(&self, s: &Sensors, posture: Joints, on_ground: bool) -> Command {
         let ff = if on_ground {
@@ -378,19 +460,45 @@ impl JumpController {
 }
 
 /// Joint position mode on both joints (with a feed-forward torque), as motor velocities.
-pub fn position_command(s: &Sensors, target: Joints, ff: Joints, hip: &SeaGains, knee: &SeaGains) -> Command {
+pub fn position_command(
+    s: &Sensors,
+    target: Joints,
+    ff: Joints,
+    hip: &SeaGains,
+    knee: &SeaGains,
+) -> Command {
     let (hs, ks) = sea_states(s);
     Command::new(
-        hip.motor_velocity(&hs, JointMode::Position { target_rad: target.hip, feedforward_nm: ff.hip }),
-        knee.motor_velocity(&ks, JointMode::Position { target_rad: target.knee, feedforward_nm: ff.knee }),
+        hip.motor_velocity(
+            &hs,
+            JointMode::Position {
+                target_rad: target.hip,
+                feedforward_nm: ff.hip,
+            },
+        ),
+        knee.motor_velocity(
+            &ks,
+            JointMode::Position {
+                target_rad: target.knee,
+                feedforward_nm: ff.knee,
+            },
+        ),
     )
 }
 
 /// The two joints' SEA states from the sensors.
 pub fn sea_states(s: &Sensors) -> (SeaState, SeaState) {
     (
-        SeaState { joint_rad: s.joint_rad.hip, joint_vel_radps: s.joint_vel_radps.hip, motor_rad: s.motor_rad.hip },
-        SeaState { joint_rad: s.joint_rad.knee, joint_vel_radps: s.joint_vel_radps.knee, motor_rad: s.motor_rad.knee },
+        SeaState {
+            joint_rad: s.joint_rad.hip,
+            joint_vel_radps: s.joint_vel_radps.hip,
+            motor_rad: s.motor_rad.hip,
+        },
+        SeaState {
+            joint_rad: s.joint_rad.knee,
+            joint_vel_radps: s.joint_vel_radps.knee,
+            motor_rad: s.motor_rad.knee,
+        },
     )
 }
 
@@ -411,7 +519,8 @@ mod tests {
     #[test]
     fn settles_then_plays_the_policy_then_flies() {
         let cfg = JumpConfig::default();
-        let mut c = JumpController::new(cfg, initial_jump_policy(cfg.thrust_duration_s)).expect("valid");
+        let mut c =
+            JumpController::new(cfg, initial_jump_policy(cfg.thrust_duration_s)).expect("valid");
         let s = standing(&c);
         for _ in 0..100 {
             c.step(&s, 1e-3);
@@ -433,6 +542,9 @@ mod tests {
     #[test]
     fn rejects_a_policy_of_the_wrong_shape() {
         let p = Policy::new(&[PolicyDim::scalar(1.0)]).expect("fits");
-        assert_eq!(JumpController::new(JumpConfig::default(), p), Err(JumpError::PolicyShape));
+        assert_eq!(
+            JumpController::new(JumpConfig::default(), p),
+            Err(JumpError::PolicyShape)
+        );
     }
 }

@@ -25,7 +25,11 @@ pub struct LegGeometry {
 impl Default for LegGeometry {
     /// The default model ("scarleth-estimate"): 0.25 m segments, 0.02 m foot.
     fn default() -> Self {
-        Self { l1_m: 0.25, l2_m: 0.25, r_foot_m: 0.02 }
+        Self {
+            l1_m: 0.25,
+            l2_m: 0.25,
+            r_foot_m: 0.02,
+        }
     }
 }
 
@@ -85,7 +89,10 @@ impl LegGeometry {
     /// Shortest and longest reachable leg lengths, m.
     pub fn length_range(&self) -> (f64, f64) {
         let d = self.l1_m - self.l2_m;
-        (libm::fabs(d) + self.r_foot_m, self.l1_m + self.l2_m + self.r_foot_m)
+        (
+            libm::fabs(d) + self.r_foot_m,
+            self.l1_m + self.l2_m + self.r_foot_m,
+        )
     }
 
     /// Joint angles for a leg length and leg angle, knee forward (φ_knee ≤ 0).
@@ -118,7 +125,11 @@ impl LegGeometry {
 mod tests {
     use super::*;
 
-    const G: LegGeometry = LegGeometry { l1_m: 0.25, l2_m: 0.25, r_foot_m: 0.02 };
+    const G: LegGeometry = LegGeometry {
+        l1_m: 0.25,
+        l2_m: 0.25,
+        r_foot_m: 0.02,
+    };
 
     #[test]
     fn crouch_puts_the_foot_under_the_hip() {

@@ -40,7 +40,10 @@ pub struct PolicyDim {
 impl PolicyDim {
     /// A dimension with all weights equal to `value` (a constant output).
     pub fn uniform(basis: GaussianBasis, value: f64) -> Self {
-        Self { basis, theta: [value; MAX_BASIS] }
+        Self {
+            basis,
+            theta: [value; MAX_BASIS],
+        }
     }
 
     /// A scalar parameter.
@@ -105,7 +108,10 @@ impl Policy {
     pub fn set_parameters(&mut self, params: &[f64]) -> Result<(), PolicyError> {
         let expected = self.parameter_count();
         if params.len() != expected {
-            return Err(PolicyError::ParameterCount { expected, given: params.len() });
+            return Err(PolicyError::ParameterCount {
+                expected,
+                given: params.len(),
+            });
         }
         if let Some(index) = params.iter().position(|p| !p.is_finite()) {
             return Err(PolicyError::NonFinite { index });
@@ -127,8 +133,12 @@ mod tests {
 
     fn jumpish() -> Policy {
         let b = GaussianBasis::new(0.0, 0.3, 5).expect("valid");
-        Policy::new(&[PolicyDim::uniform(b, 1.0), PolicyDim::uniform(b, 2.0), PolicyDim::scalar(0.35)])
-            .expect("fits")
+        Policy::new(&[
+            PolicyDim::uniform(b, 1.0),
+            PolicyDim::uniform(b, 2.0),
+            PolicyDim::scalar(0.35),
+        ])
+        .expect("fits")
     }
 
     #[test]
@@ -149,11 +159,17 @@ mod tests {
         let before = p.clone();
         assert_eq!(
             p.set_parameters(&[0.0; 3]),
-            Err(PolicyError::ParameterCount { expected: 11, given: 3 })
+            Err(PolicyError::ParameterCount {
+                expected: 11,
+                given: 3
+            })
         );
         let mut v = [0.0; 11];
         v[4] = f64::NAN;
-        assert_eq!(p.set_parameters(&v), Err(PolicyError::NonFinite { index: 4 }));
+        assert_eq!(
+            p.set_parameters(&v),
+            Err(PolicyError::NonFinite { index: 4 })
+        );
         assert_eq!(p, before);
     }
 }

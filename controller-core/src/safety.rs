@@ -79,7 +79,10 @@ pub struct Safety {
 impl Safety {
     /// A safety layer with no fault.
     pub fn new(limits: SafetyLimits) -> Self {
-        Self { limits, faults: Faults::NONE }
+        Self {
+            limits,
+            faults: Faults::NONE,
+        }
     }
 
     /// The latched faults.
@@ -130,8 +133,16 @@ impl Safety {
         };
         Command {
             w_des_radps: Joints::new(
-                one(cmd.w_des_radps.hip, s.motor_rad.hip, self.limits.hip_range_rad),
-                one(cmd.w_des_radps.knee, s.motor_rad.knee, self.limits.knee_range_rad),
+                one(
+                    cmd.w_des_radps.hip,
+                    s.motor_rad.hip,
+                    self.limits.hip_range_rad,
+                ),
+                one(
+                    cmd.w_des_radps.knee,
+                    s.motor_rad.knee,
+                    self.limits.knee_range_rad,
+                ),
             ),
         }
     }
@@ -167,19 +178,34 @@ mod tests {
         assert_eq!(safety.guard(&s, |_| Command::new(1.0, 1.0)), Command::SAFE);
         assert!(safety.faults().contains(Faults::NON_FINITE_SENSOR));
         // good input again: still latched
-        assert_eq!(safety.guard(&standing(), |_| Command::new(1.0, 1.0)), Command::SAFE);
+        assert_eq!(
+            safety.guard(&standing(), |_| Command::new(1.0, 1.0)),
+            Command::SAFE
+        );
         safety.clear();
-        assert_eq!(safety.guard(&standing(), |_| Command::new(1.0, 1.0)), Command::new(1.0, 1.0));
+        assert_eq!(
+            safety.guard(&standing(), |_| Command::new(1.0, 1.0)),
+            Command::new(1.0, 1.0)
+        );
     }
 
     #[test]
     fn clamps_and_blocks_motion_into_a_stop() {
         let mut safety = Safety::new(SafetyLimits::default());
         let mut s = standing();
-        assert_eq!(safety.limit(&s, Command::new(100.0, -100.0)), Command::new(16.0, -16.0));
+        assert_eq!(
+            safety.limit(&s, Command::new(100.0, -100.0)),
+            Command::new(16.0, -16.0)
+        );
         s.motor_rad.knee = -0.04;
-        assert_eq!(safety.limit(&s, Command::new(0.0, 3.0)), Command::new(0.0, 0.0));
-        assert_eq!(safety.limit(&s, Command::new(0.0, -3.0)), Command::new(0.0, -3.0));
+        assert_eq!(
+            safety.limit(&s, Command::new(0.0, 3.0)),
+            Command::new(0.0, 0.0)
+        );
+        assert_eq!(
+            safety.limit(&s, Command::new(0.0, -3.0)),
+            Command::new(0.0, -3.0)
+        );
     }
 
     #[test]

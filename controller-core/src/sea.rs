@@ -14,6 +14,15 @@ pub enum JointMode {
     MotorVelocity(f64),
     /// Desired joint (spring) torque, Nm.
     Torque(f64),
+    /// Desired joint torque, Nm, with its rate of change, Nm/s, fed forward as a deflection
+    /// rate (Ṫ/c): without it the torque lags its target by about 1/k_δ, and a lagging virtual
+    /// spring does net positive work on the body every stance.
+    TorqueWithRate {
+        /// Desired torque, Nm.
+        torque_nm: f64,
+        /// Its rate of change, Nm/s.
+        rate_nm_per_s: f64,
+    },
     /// Desired joint angle, rad, with a feed-forward torque, Nm.
     Position {
         /// Desired joint angle, rad.
@@ -52,7 +61,7 @@ impl Default for SeaGains {
     fn default() -> Self {
         Self {
             spring_nm_per_rad: 70.0,
-            deflection_gain_per_s: 40.0,
+            deflection_gain_per_s: 100.0,
             kp_nm_per_rad: 60.0,
             kd_nms_per_rad: 2.0,
         }
@@ -60,6 +69,17 @@ impl Default for SeaGains {
 }
 
 impl SeaGains {
+    /// Softer position gains for a leg in the air: K_p = 15 Nm/rad, K_d = 0.5 Nm·s/rad. The
+    /// unloaded leg needs little torque, and a stiff swing would deflect the knee spring as
+    /// much as a touchdown does.
+    pub fn flight() -> Self {
+        Self {
+            kp_nm_per_rad: 15.0,
+            kd_nms_per_rad: 0.5,
+            ..Self::default()
+        }
+    }
+
     /// Desired joint torque of the position mode, Nm.
     pub fn position_torque(&self, s: &SeaState, target_rad: f64, feedforward_nm: f64) -> f64 {
         self.kp_nm_per_rad * (target_rad - s.joint_rad) - self.kd_nms_per_rad * s.joint_vel_radps
@@ -77,7 +97,16 @@ impl SeaGains {
         match mode {
             JointMode::MotorVelocity(w) => w,
             JointMode::Torque(t) => self.torque_to_motor_velocity(s, t),
-            JointMode::Position { target_rad, feedforward_nm } => {
+            JointMode::TorqueWithRate {
+                torque_nm,
+                rate_nm_per_s,
+            } => {
+                self.torque_to_motor_velocity(s, torque_nm) + rate_nm_per_s / self.spring_nm_per_rad
+            }
+            JointMode::Position {
+                target_rad,
+                feedforward_nm,
+            } => {
                 let t = self.position_torque(s, target_rad, feedforward_nm);
                 self.torque_to_motor_velocity(s, t)
             }
@@ -92,7 +121,11 @@ mod tests {
     #[test]
     fn torque_mode_holds_when_deflection_matches() {
         let g = SeaGains::default();
-        let s = SeaState { joint_rad: 0.3, joint_vel_radps: 0.0, motor_rad: 0.3 + 10.0 / 70.0 };
+        let s = SeaState {
+            joint_rad: 0.3,
+            joint_vel_radps: 0.0,
+            motor_rad: 0.3 + 10.0 / 70.0,
+        };
         assert!(g.motor_velocity(&s, JointMode::Torque(10.0)).abs() < 1e-12);
         // more torque wanted: wind the motor further
         assert!(g.motor_velocity(&s, JointMode::Torque(15.0)) > 0.0);
@@ -101,8 +134,18 @@ mod tests {
     #[test]
     fn position_mode_pulls_towards_target() {
         let g = SeaGains::default();
-        let s = SeaState { joint_rad: 0.0, joint_vel_radps: 0.0, motor_rad: 0.0 };
-        let w = g.motor_velocity(&s, JointMode::Position { target_rad: 0.5, feedforward_nm: 0.0 });
+        let s = SeaState {
+            joint_rad: 0.0,
+            joint_vel_radps: 0.0,
+            motor_rad: 0.0,
+        };
+        let w = g.motor_velocity(
+            &s,
+            JointMode::Position {
+                target_rad: 0.5,
+                feedforward_nm: 0.0,
+            },
+        );
         assert!(w > 0.0);
     }
 }

@@ -77,10 +77,14 @@ pub struct Command {
 
 impl Command {
     /// The safe command: both motors stand still (the drives hold their position).
-    pub const SAFE: Command = Command { w_des_radps: Joints::new(0.0, 0.0) };
+    pub const SAFE: Command = Command {
+        w_des_radps: Joints::new(0.0, 0.0),
+    };
 
     /// A command from the two motor velocities.
     pub const fn new(hip: f64, knee: f64) -> Self {
-        Self { w_des_radps: Joints::new(hip, knee) }
+        Self {
+            w_des_radps: Joints::new(hip, knee),
+        }
     }
 }

@@ -23,13 +23,23 @@ mod tests {
     /// The `basis` case of the PI² reference vectors (`shared/reference/pi2/vectors.json`).
     #[test]
     fn reproduces_the_reference_basis_vectors() {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/reference/pi2/vectors.json");
-        let text = std::fs::read_to_string(path).expect("the reference vectors are beside the repo");
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../shared/reference/pi2/vectors.json"
+        );
+        let text =
+            std::fs::read_to_string(path).expect("the reference vectors are beside the repo");
         let v: serde_json::Value = serde_json::from_str(&text).expect("valid JSON");
         let b = &v["basis"];
         let f = |k: &str| b[k].as_f64().expect("number");
-        let basis = GaussianBasis::new(f("t0"), f("t1"), b["m"].as_u64().expect("m") as usize).expect("valid");
-        let t: Vec<f64> = b["t"].as_array().expect("t").iter().map(|x| x.as_f64().expect("t")).collect();
+        let basis = GaussianBasis::new(f("t0"), f("t1"), b["m"].as_u64().expect("m") as usize)
+            .expect("valid");
+        let t: Vec<f64> = b["t"]
+            .as_array()
+            .expect("t")
+            .iter()
+            .map(|x| x.as_f64().expect("t"))
+            .collect();
         let g = basis_matrix(&basis, &t);
         let expected = b["g"].as_array().expect("g");
         assert_eq!(g.len(), expected.len());

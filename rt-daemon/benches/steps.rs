@@ -22,7 +22,10 @@ fn substep(c: &mut Criterion) {
     for _ in 0..100 {
         sim.tick();
     }
-    assert!(sim.normal_force_n() > 0.0, "the benchmark must measure a substep in contact");
+    assert!(
+        sim.normal_force_n() > 0.0,
+        "the benchmark must measure a substep in contact"
+    );
     let snapshot = sim.clone();
     let mut n = 0u32;
     c.bench_function("sim_substep_contact", |b| {
@@ -43,7 +46,8 @@ fn controllers(c: &mut Criterion) {
     let mut sim = standing_sim();
     let s = sim.sensors();
     let cfg = JumpConfig::default();
-    let mut jump = JumpController::new(cfg, initial_jump_policy(cfg.thrust_duration_s)).expect("valid");
+    let mut jump =
+        JumpController::new(cfg, initial_jump_policy(cfg.thrust_duration_s)).expect("valid");
     // settle, so that the measured steps are thrust steps (policy playback)
     let mut still = s;
     still.dz_mps = 0.0;
@@ -68,7 +72,9 @@ fn controllers(c: &mut Criterion) {
         hop.step(&falling, 1e-3);
     }
     assert_eq!(hop.phase(), controller_core::hop::HopPhase::Stance);
-    c.bench_function("hop_controller_step", |b| b.iter(|| black_box(hop.step(black_box(&falling), 1e-3))));
+    c.bench_function("hop_controller_step", |b| {
+        b.iter(|| black_box(hop.step(black_box(&falling), 1e-3)))
+    });
 }
 
 criterion_group!(benches, substep, controllers);

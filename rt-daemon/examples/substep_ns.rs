@@ -13,7 +13,10 @@ fn arg(args: &[String], name: &str, default: f64) -> f64 {
     args.iter()
         .position(|a| a == name)
         .and_then(|i| args.get(i + 1))
-        .map(|v| v.parse().unwrap_or_else(|_| panic!("{name} needs a number, got {v}")))
+        .map(|v| {
+            v.parse()
+                .unwrap_or_else(|_| panic!("{name} needs a number, got {v}"))
+        })
         .unwrap_or(default)
 }
 
@@ -22,7 +25,10 @@ fn main() {
     let dt = arg(&args, "--substep-s", 2.5e-4);
     let steps = arg(&args, "--steps", 200_000.0) as usize;
     let model = Model::default_model();
-    let options = SimOptions { substep_s: dt, ..SimOptions::for_model(&model) };
+    let options = SimOptions {
+        substep_s: dt,
+        ..SimOptions::for_model(&model)
+    };
     let probe = Simulator::new(model.clone(), options, Default::default());
     let start = probe.standing_state(0.4, 0.0).expect("a reachable posture");
     let mut sim = Simulator::new(model, options, start);

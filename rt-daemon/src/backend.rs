@@ -84,7 +84,9 @@ impl Backend for SimBackend {
         if self.sim.state().is_finite() {
             Ok(())
         } else {
-            Err(SimError::Diverged { time_ms: (self.sim.time_s() * 1e3).round() as u64 })
+            Err(SimError::Diverged {
+                time_ms: (self.sim.time_s() * 1e3).round() as u64,
+            })
         }
     }
 }

@@ -3,5 +3,6 @@
 #![warn(missing_docs)]
 
 pub mod backend;
+pub mod rollout;
 pub mod scenario;
 pub mod sim;

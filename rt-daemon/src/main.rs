@@ -31,7 +31,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Cmd::Simulate { scenario, out } => {
             let s = Scenario::load(&scenario)?;
-            s.run_to_file(&out).with_context(|| format!("running {}", scenario.display()))?;
+            s.run_to_file(&out)
+                .with_context(|| format!("running {}", scenario.display()))?;
             eprintln!("wrote {} ({} rows)", out.display(), s.ticks + 1);
             Ok(())
         }

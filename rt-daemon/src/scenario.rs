@@ -144,17 +144,29 @@ pub const MAX_DURATION_S: f64 = 3600.0;
 impl Scenario {
     /// Reads and validates a scenario file (and its model and commands).
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read { path: path.into(), source })?;
-        let file: ScenarioFile =
-            toml::from_str(&text).map_err(|e| ScenarioError::Parse { path: path.into(), message: e.to_string() })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+            path: path.into(),
+            source,
+        })?;
+        let file: ScenarioFile = toml::from_str(&text).map_err(|e| ScenarioError::Parse {
+            path: path.into(),
+            message: e.to_string(),
+        })?;
         let dir = path.parent().unwrap_or(Path::new("."));
-        let invalid = |field: &str, problem: String| ScenarioError::Invalid { path: path.into(), field: field.into(), problem };
+        let invalid = |field: &str, problem: String| ScenarioError::Invalid {
+            path: path.into(),
+            field: field.into(),
+            problem,
+        };
 
         let i = &file.initial;
         let numbers = [
             ("duration_s", file.duration_s),
             ("substep_s", file.substep_s.unwrap_or(1e-3)),
-            ("compensation_force_n", file.compensation_force_n.unwrap_or(0.0)),
+            (
+                "compensation_force_n",
+                file.compensation_force_n.unwrap_or(0.0),
+            ),
             ("initial.x", i.x),
             ("initial.z", i.z),
             ("initial.phi_hip", i.phi_hip),
@@ -174,7 +186,13 @@ impl Scenario {
             }
         }
         if file.duration_s <= 0.0 || file.duration_s > MAX_DURATION_S {
-            return Err(invalid("duration_s", format!("must be in (0, {MAX_DURATION_S}] s, got {}", file.duration_s)));
+            return Err(invalid(
+                "duration_s",
+                format!(
+                    "must be in (0, {MAX_DURATION_S}] s, got {}",
+                    file.duration_s
+                ),
+            ));
         }
         let model = Model::by_name_or_path(&file.model, dir)?;
         let substep_s = file.substep_s.unwrap_or(model.substep_s);
@@ -184,7 +202,9 @@ impl Scenario {
             lock_x: file.lock_x,
             drives: file.drives == DrivesMode::Velocity,
             substep_s,
-            compensation_force_n: file.compensation_force_n.unwrap_or(model.compensation_force_n),
+            compensation_force_n: file
+                .compensation_force_n
+                .unwrap_or(model.compensation_force_n),
         };
         let initial = State {
             x: i.x,
@@ -200,7 +220,13 @@ impl Scenario {
             Some(c) => read_commands(&dir.join(c))?,
             None => Vec::new(),
         };
-        Ok(Self { model, options, ticks: (file.duration_s / TICK_S).round() as usize, initial, commands })
+        Ok(Self {
+            model,
+            options,
+            ticks: (file.duration_s / TICK_S).round() as usize,
+            initial,
+            commands,
+        })
     }
 
     /// Runs the scenario and returns one row per 1 ms, t = 0 included.
@@ -222,7 +248,9 @@ impl Scenario {
             sim.set_command(cmd);
             sim.tick();
             if !sim.state().is_finite() {
-                return Err(ScenarioError::Diverged { time_s: sim.time_s() });
+                return Err(ScenarioError::Diverged {
+                    time_s: sim.time_s(),
+                });
             }
         }
         Ok(rows)
@@ -230,7 +258,10 @@ impl Scenario {
 
     /// Runs the scenario into a CSV file (written to a temporary file, then renamed).
     pub fn run_to_file(&self, out: &Path) -> Result<(), ScenarioError> {
-        let werr = |source| ScenarioError::Write { path: out.into(), source };
+        let werr = |source| ScenarioError::Write {
+            path: out.into(),
+            source,
+        };
         let rows = self.rows()?;
         let tmp = out.with_extension("csv.tmp");
         let mut w = std::io::BufWriter::new(std::fs::File::create(&tmp).map_err(werr)?);
@@ -238,7 +269,10 @@ impl Scenario {
         for r in rows {
             writeln!(w, "{r}").map_err(werr)?;
         }
-        w.into_inner().map_err(|e| werr(e.into_error()))?.sync_all().map_err(werr)?;
+        w.into_inner()
+            .map_err(|e| werr(e.into_error()))?
+            .sync_all()
+            .map_err(werr)?;
         std::fs::rename(&tmp, out).map_err(werr)
     }
 }
@@ -308,8 +342,15 @@ impl std::fmt::Display for Row {
 
 /// Reads `t,w_des_hip,w_des_knee` rows (a header line is optional).
 pub fn read_commands(path: &Path) -> Result<Vec<(f64, Command)>, ScenarioError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read { path: path.into(), source })?;
-    let bad = |line: usize, problem: String| ScenarioError::Commands { path: path.into(), line, problem };
+    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+        path: path.into(),
+        source,
+    })?;
+    let bad = |line: usize, problem: String| ScenarioError::Commands {
+        path: path.into(),
+        line,
+        problem,
+    };
     let mut out: Vec<(f64, Command)> = Vec::new();
     for (n, line) in text.lines().enumerate() {
         let line_no = n + 1;
@@ -320,27 +361,48 @@ pub fn read_commands(path: &Path) -> Result<Vec<(f64, Command)>, ScenarioError> 
         let cols: Vec<&str> = line.split(',').map(str::trim).collect();
         if n == 0 && cols.first().is_some_and(|c| c.parse::<f64>().is_err()) {
             if cols != ["t", "w_des_hip", "w_des_knee"] {
-                return Err(bad(line_no, format!("expected the header `t,w_des_hip,w_des_knee`, got `{line}`")));
+                return Err(bad(
+                    line_no,
+                    format!("expected the header `t,w_des_hip,w_des_knee`, got `{line}`"),
+                ));
             }
             continue;
         }
         if cols.len() != 3 {
-            return Err(bad(line_no, format!("expected 3 columns (t,w_des_hip,w_des_knee), got {}", cols.len())));
+            return Err(bad(
+                line_no,
+                format!(
+                    "expected 3 columns (t,w_des_hip,w_des_knee), got {}",
+                    cols.len()
+                ),
+            ));
         }
         let mut v = [0.0; 3];
-        for (i, (c, name)) in cols.iter().zip(["t", "w_des_hip", "w_des_knee"]).enumerate() {
-            v[i] = c.parse::<f64>().map_err(|_| bad(line_no, format!("`{name}` is not a number: `{c}`")))?;
+        for (i, (c, name)) in cols
+            .iter()
+            .zip(["t", "w_des_hip", "w_des_knee"])
+            .enumerate()
+        {
+            v[i] = c
+                .parse::<f64>()
+                .map_err(|_| bad(line_no, format!("`{name}` is not a number: `{c}`")))?;
             if !v[i].is_finite() {
                 return Err(bad(line_no, format!("`{name}` must be finite, got {c}")));
             }
         }
         if v[0] < 0.0 {
-            return Err(bad(line_no, format!("`t` must not be negative, got {}", v[0])));
+            return Err(bad(
+                line_no,
+                format!("`t` must not be negative, got {}", v[0]),
+            ));
         }
         if let Some(&(prev, _)) = out.last()
             && v[0] < prev
         {
-            return Err(bad(line_no, format!("`t` must not decrease ({} after {prev})", v[0])));
+            return Err(bad(
+                line_no,
+                format!("`t` must not decrease ({} after {prev})", v[0]),
+            ));
         }
         out.push((v[0], Command::new(v[1], v[2])));
     }

@@ -45,10 +45,15 @@ pub enum NameError {
 }
 
 /// The service name `<robot>/v<SCHEMA_VERSION>/<service>`, e.g. `leg0/v1/rollout-request`.
-pub fn service_name(robot: &str, service: Service) -> Result<heapless::String<MAX_SERVICE_NAME>, NameError> {
+pub fn service_name(
+    robot: &str,
+    service: Service,
+) -> Result<heapless::String<MAX_SERVICE_NAME>, NameError> {
     let valid = !robot.is_empty()
         && robot.len() <= MAX_ROBOT_NAME
-        && robot.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_');
+        && robot
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_');
     if !valid {
         return Err(NameError::RobotName);
     }
@@ -83,6 +88,9 @@ mod tests {
         let n = service_name("leg0", Service::RolloutRequest).expect("valid");
         assert_eq!(n.as_str(), "leg0/v1/rollout-request");
         assert_eq!(service_name("", Service::Status), Err(NameError::RobotName));
-        assert_eq!(service_name("leg/0", Service::Status), Err(NameError::RobotName));
+        assert_eq!(
+            service_name("leg/0", Service::Status),
+            Err(NameError::RobotName)
+        );
     }
 }

@@ -42,7 +42,13 @@ impl Trig {
     pub fn new(hip: f64, knee: f64) -> Self {
         let (s1, c1) = hip.sin_cos();
         let (s12, c12) = (hip + knee).sin_cos();
-        Self { s1, c1, s12, c12, ck: knee.cos() }
+        Self {
+            s1,
+            c1,
+            s12,
+            c12,
+            ck: knee.cos(),
+        }
     }
 }
 
@@ -66,7 +72,17 @@ impl Inertia {
 
     /// The symmetric 4×4 mass matrix M(q).
     pub fn mass_matrix(&self, t: &Trig) -> [[f64; 4]; 4] {
-        let Self { m_total, m1, m2, l1, d1, d2, i1, i2, .. } = *self;
+        let Self {
+            m_total,
+            m1,
+            m2,
+            l1,
+            d1,
+            d2,
+            i1,
+            i2,
+            ..
+        } = *self;
         let m02 = m1 * d1 * t.c1 + m2 * (l1 * t.c1 + d2 * t.c12);
         let m03 = m2 * d2 * t.c12;
         let m12 = m1 * d1 * t.s1 + m2 * (l1 * t.s1 + d2 * t.s12);
@@ -84,7 +100,16 @@ impl Inertia {
 
     /// Generalised forces of gravity and the velocity-product terms, −h(q, q̇) + Q_gravity.
     pub fn bias_and_gravity(&self, t: &Trig, dhip: f64, dknee: f64) -> [f64; 4] {
-        let Self { m_total, m1, m2, l1, d1, d2, g, .. } = *self;
+        let Self {
+            m_total,
+            m1,
+            m2,
+            l1,
+            d1,
+            d2,
+            g,
+            ..
+        } = *self;
         let w1 = dhip * dhip;
         let w2 = (dhip + dknee) * (dhip + dknee);
         // centripetal accelerations of the two centres of mass
@@ -117,7 +142,16 @@ impl Inertia {
 
     /// Gravitational potential energy of base and segments, J (zero at z = 0).
     pub fn potential_energy(&self, t: &Trig, z: f64) -> f64 {
-        let Self { m1, m2, l1, d1, d2, g, m_base, .. } = *self;
+        let Self {
+            m1,
+            m2,
+            l1,
+            d1,
+            d2,
+            g,
+            m_base,
+            ..
+        } = *self;
         let z1 = z - d1 * t.c1;
         let z2 = z - l1 * t.c1 - d2 * t.c12;
         g * (m_base * z + m1 * z1 + m2 * z2)
@@ -125,13 +159,21 @@ impl Inertia {
 
     /// Foot centre relative to the hip, m.
     pub fn foot_centre(&self, t: &Trig) -> (f64, f64) {
-        (self.l1 * t.s1 + self.l2 * t.s12, -self.l1 * t.c1 - self.l2 * t.c12)
+        (
+            self.l1 * t.s1 + self.l2 * t.s12,
+            -self.l1 * t.c1 - self.l2 * t.c12,
+        )
     }
 
     /// Rows of the foot centre's Jacobian in the joint columns: (∂x/∂φh, ∂x/∂φk, ∂z/∂φh, ∂z/∂φk).
     pub fn foot_jacobian(&self, t: &Trig) -> [f64; 4] {
         let (l1, l2) = (self.l1, self.l2);
-        [l1 * t.c1 + l2 * t.c12, l2 * t.c12, l1 * t.s1 + l2 * t.s12, l2 * t.s12]
+        [
+            l1 * t.c1 + l2 * t.c12,
+            l2 * t.c12,
+            l1 * t.s1 + l2 * t.s12,
+            l2 * t.s12,
+        ]
     }
 }
 

@@ -29,8 +29,10 @@ impl GroundContact {
         }
         let anchor = *self.anchor_x_m.get_or_insert(x);
         let depth_rate = -vz;
-        let normal = (g.stiffness * depth * depth.sqrt() * (1.0 + g.damping_s_per_m * depth_rate)).max(0.0);
-        let mut tangential = -g.tangential_stiffness_n_per_m * (x - anchor) - g.tangential_damping_ns_per_m * vx;
+        let normal =
+            (g.stiffness * depth * depth.sqrt() * (1.0 + g.damping_s_per_m * depth_rate)).max(0.0);
+        let mut tangential =
+            -g.tangential_stiffness_n_per_m * (x - anchor) - g.tangential_damping_ns_per_m * vx;
         let limit = g.friction * normal;
         self.slipping = tangential.abs() > limit;
         if self.slipping {

@@ -47,7 +47,9 @@ pub struct State {
 impl State {
     /// Every value finite.
     pub fn is_finite(&self) -> bool {
-        [self.x, self.z, self.dx, self.dz].iter().all(|v| v.is_finite())
+        [self.x, self.z, self.dx, self.dz]
+            .iter()
+            .all(|v| v.is_finite())
             && self.joint.is_finite()
             && self.motor.is_finite()
             && self.joint_vel.is_finite()
@@ -245,7 +247,9 @@ impl Simulator {
         let s = self.state;
         let t = Trig::new(s.joint.hip, s.joint.knee);
         let mass = self.inertia.mass_matrix(&t);
-        let mut q_force = self.inertia.bias_and_gravity(&t, s.joint_vel.hip, s.joint_vel.knee);
+        let mut q_force = self
+            .inertia
+            .bias_and_gravity(&t, s.joint_vel.hip, s.joint_vel.knee);
 
         // springs of the SEAs
         let spring = Joints::new(
@@ -258,8 +262,20 @@ impl Simulator {
 
         // joint stops
         let js = &m.joint_stops;
-        q_force[2] += stop_torque(s.joint.hip, s.joint_vel.hip, js.hip_min_rad, js.hip_max_rad, js);
-        q_force[3] += stop_torque(s.joint.knee, s.joint_vel.knee, js.knee_min_rad, js.knee_max_rad, js);
+        q_force[2] += stop_torque(
+            s.joint.hip,
+            s.joint_vel.hip,
+            js.hip_min_rad,
+            js.hip_max_rad,
+            js,
+        );
+        q_force[3] += stop_torque(
+            s.joint.knee,
+            s.joint_vel.knee,
+            js.knee_min_rad,
+            js.knee_max_rad,
+            js,
+        );
 
         // ground contact at the lowest point of the foot; its material velocity includes the
         // shank's rotation (the foot rolls)
@@ -271,7 +287,9 @@ impl Simulator {
             let (jzh, jzk) = (j[2], j[3]);
             let vx = s.dx + jxh * s.joint_vel.hip + jxk * s.joint_vel.knee;
             let vz = s.dz + jzh * s.joint_vel.hip + jzk * s.joint_vel.knee;
-            let (ft, fn_) = self.ground.forces(&m.ground, s.x + fx, s.z + fz - r, vx, vz);
+            let (ft, fn_) = self
+                .ground
+                .forces(&m.ground, s.x + fx, s.z + fz - r, vx, vz);
             q_force[0] += ft;
             q_force[1] += fn_;
             q_force[2] += jxh * ft + jzh * fn_;
@@ -292,7 +310,10 @@ impl Simulator {
         };
         self.drive_torque = tau;
         let j_mot = m.sea.motor_inertia_kgm2;
-        let motor_acc = Joints::new((tau.hip - spring.hip) / j_mot, (tau.knee - spring.knee) / j_mot);
+        let motor_acc = Joints::new(
+            (tau.hip - spring.hip) / j_mot,
+            (tau.knee - spring.knee) / j_mot,
+        );
 
         // semi-implicit Euler: velocities first, then positions with the new velocities
         let st = &mut self.state;
@@ -320,7 +341,11 @@ impl Simulator {
         let s = self.state;
         let n = self.model.sensors;
         let mut noisy = |v: f64, sd: f64, step: f64| {
-            let v = if sd > 0.0 { v + sd * self.rng.normal() } else { v };
+            let v = if sd > 0.0 {
+                v + sd * self.rng.normal()
+            } else {
+                v
+            };
             quantize(v, step)
         };
         let (er, wr) = (n.encoder_resolution_rad, n.wire_resolution_m);
@@ -354,7 +379,8 @@ impl Simulator {
     pub fn standing_state(&self, z_m: f64, leg_angle_rad: f64) -> Option<State> {
         let geometry = self.model.geometry();
         let q = geometry.inverse(z_m, leg_angle_rad).ok()?;
-        let weight = self.model.total_mass_kg() * self.model.gravity_mps2 - self.options.compensation_force_n;
+        let weight = self.model.total_mass_kg() * self.model.gravity_mps2
+            - self.options.compensation_force_n;
         let tau = geometry.torques_for_foot_force(q, nalgebra::Vector2::new(0.0, weight.max(0.0)));
         let sea = &self.model.sea;
         // the static penetration that carries the weight (Hunt–Crossley, no motion)

@@ -212,14 +212,19 @@ impl Model {
 
     /// Reads, parses and validates a model file.
     pub fn load(path: &Path) -> Result<Self, ModelError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Read { path: path.into(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Read {
+            path: path.into(),
+            source,
+        })?;
         Self::from_toml_str(&text, path)
     }
 
     /// Parses and validates model TOML; `path` is only used in messages.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Self, ModelError> {
-        let model: Model =
-            toml::from_str(text).map_err(|e| ModelError::Parse { path: path.into(), message: e.to_string() })?;
+        let model: Model = toml::from_str(text).map_err(|e| ModelError::Parse {
+            path: path.into(),
+            message: e.to_string(),
+        })?;
         model.validate(path)?;
         Ok(model)
     }
@@ -239,8 +244,14 @@ impl Model {
             v.positive(&format!("{name}.inertia_kgm2"), s.inertia_kgm2);
         }
         v.non_negative("foot.radius_m", self.foot.radius_m);
-        v.positive("sea.hip_stiffness_nm_per_rad", self.sea.hip_stiffness_nm_per_rad);
-        v.positive("sea.knee_stiffness_nm_per_rad", self.sea.knee_stiffness_nm_per_rad);
+        v.positive(
+            "sea.hip_stiffness_nm_per_rad",
+            self.sea.hip_stiffness_nm_per_rad,
+        );
+        v.positive(
+            "sea.knee_stiffness_nm_per_rad",
+            self.sea.knee_stiffness_nm_per_rad,
+        );
         v.positive("sea.motor_inertia_kgm2", self.sea.motor_inertia_kgm2);
         let d = &self.drive;
         v.non_negative("drive.kp_nm_per_rad", d.kp_nm_per_rad);
@@ -249,7 +260,10 @@ impl Model {
         v.positive("drive.p_max_w", d.p_max_w);
         v.positive("drive.w_max_radps", d.w_max_radps);
         if d.delay_ticks > MAX_DELAY_TICKS as u32 {
-            v.fail("drive.delay_ticks", format!("must be at most {MAX_DELAY_TICKS}, got {}", d.delay_ticks));
+            v.fail(
+                "drive.delay_ticks",
+                format!("must be at most {MAX_DELAY_TICKS}, got {}", d.delay_ticks),
+            );
         }
         let j = &self.joint_stops;
         v.finite("joint_stops.hip_min_rad", j.hip_min_rad);
@@ -257,10 +271,16 @@ impl Model {
         v.finite("joint_stops.knee_min_rad", j.knee_min_rad);
         v.finite("joint_stops.knee_max_rad", j.knee_max_rad);
         if j.hip_min_rad >= j.hip_max_rad {
-            v.fail("joint_stops.hip_max_rad", "must be greater than hip_min_rad".into());
+            v.fail(
+                "joint_stops.hip_max_rad",
+                "must be greater than hip_min_rad".into(),
+            );
         }
         if j.knee_min_rad >= j.knee_max_rad {
-            v.fail("joint_stops.knee_max_rad", "must be greater than knee_min_rad".into());
+            v.fail(
+                "joint_stops.knee_max_rad",
+                "must be greater than knee_min_rad".into(),
+            );
         }
         v.non_negative("joint_stops.stiffness_nm_per_rad", j.stiffness_nm_per_rad);
         v.non_negative("joint_stops.damping_nms_per_rad", j.damping_nms_per_rad);
@@ -268,8 +288,14 @@ impl Model {
         v.non_negative("ground.stiffness", g.stiffness);
         v.non_negative("ground.damping_s_per_m", g.damping_s_per_m);
         v.non_negative("ground.friction", g.friction);
-        v.non_negative("ground.tangential_stiffness_n_per_m", g.tangential_stiffness_n_per_m);
-        v.non_negative("ground.tangential_damping_ns_per_m", g.tangential_damping_ns_per_m);
+        v.non_negative(
+            "ground.tangential_stiffness_n_per_m",
+            g.tangential_stiffness_n_per_m,
+        );
+        v.non_negative(
+            "ground.tangential_damping_ns_per_m",
+            g.tangential_damping_ns_per_m,
+        );
         let s = &self.sensors;
         v.non_negative("sensors.position_noise_rad", s.position_noise_rad);
         v.non_negative("sensors.position_noise_m", s.position_noise_m);
@@ -315,7 +341,11 @@ struct Validator<'a> {
 impl Validator<'_> {
     fn fail(&mut self, field: &str, problem: String) {
         if self.first.is_none() {
-            self.first = Some(ModelError::Invalid { path: self.path.into(), field: field.into(), problem });
+            self.first = Some(ModelError::Invalid {
+                path: self.path.into(),
+                field: field.into(),
+                problem,
+            });
         }
     }
 
@@ -343,7 +373,10 @@ impl Validator<'_> {
         if dt.is_finite() && dt > 0.0 {
             let n = TICK_S / dt;
             if dt > TICK_S || (n - n.round()).abs() > 1e-6 * n {
-                self.fail(field, format!("must divide the 1 ms control tick into whole substeps, got {dt}"));
+                self.fail(
+                    field,
+                    format!("must divide the 1 ms control tick into whole substeps, got {dt}"),
+                );
             }
         }
     }
@@ -370,23 +403,41 @@ mod tests {
     }
 
     fn err(text: &str) -> String {
-        Model::from_toml_str(text, Path::new("bad.toml")).expect_err("must be refused").to_string()
+        Model::from_toml_str(text, Path::new("bad.toml"))
+            .expect_err("must be refused")
+            .to_string()
     }
 
     #[test]
     fn bad_models_are_refused_with_file_field_and_problem() {
         let m = err(&DEFAULT_MODEL_TOML.replace("mass_kg = 0.8", "mass_kg = -0.8"));
-        assert!(m.contains("bad.toml") && m.contains("thigh.mass_kg") && m.contains("positive"), "{m}");
-        let m = err(&DEFAULT_MODEL_TOML.replace("hip_stiffness_nm_per_rad = 70.0", "hip_stiffness_nm_per_rad = -70.0"));
-        assert!(m.contains("sea.hip_stiffness_nm_per_rad") && m.contains("positive"), "{m}");
+        assert!(
+            m.contains("bad.toml") && m.contains("thigh.mass_kg") && m.contains("positive"),
+            "{m}"
+        );
+        let m = err(&DEFAULT_MODEL_TOML.replace(
+            "hip_stiffness_nm_per_rad = 70.0",
+            "hip_stiffness_nm_per_rad = -70.0",
+        ));
+        assert!(
+            m.contains("sea.hip_stiffness_nm_per_rad") && m.contains("positive"),
+            "{m}"
+        );
         let m = err(&DEFAULT_MODEL_TOML.replace("friction = 0.8", "friction = nan"));
         assert!(m.contains("ground.friction") && m.contains("finite"), "{m}");
         let m = err(&DEFAULT_MODEL_TOML.replace("com_m = 0.10", "com_m = inf"));
         assert!(m.contains("shank.com_m") && m.contains("finite"), "{m}");
-        let m = err(&DEFAULT_MODEL_TOML.replace("radius_m = 0.02", "radius_m = 0.02\nradius_mm = 20"));
-        assert!(m.contains("bad.toml") && m.contains("unknown field") && m.contains("radius_mm"), "{m}");
+        let m =
+            err(&DEFAULT_MODEL_TOML.replace("radius_m = 0.02", "radius_m = 0.02\nradius_mm = 20"));
+        assert!(
+            m.contains("bad.toml") && m.contains("unknown field") && m.contains("radius_mm"),
+            "{m}"
+        );
         let m = err(&DEFAULT_MODEL_TOML.replace("tau_max_nm = 30.0\n", ""));
-        assert!(m.contains("bad.toml") && m.contains("missing field") && m.contains("tau_max_nm"), "{m}");
+        assert!(
+            m.contains("bad.toml") && m.contains("missing field") && m.contains("tau_max_nm"),
+            "{m}"
+        );
         let m = err(&DEFAULT_MODEL_TOML.replace("substep_s = 2.5e-4", "substep_s = 3e-4"));
         assert!(m.contains("substep_s") && m.contains("divide"), "{m}");
     }

@@ -35,7 +35,11 @@ impl SplitMix64 {
 
 /// Rounds `v` to a multiple of `step` (no rounding for step 0).
 pub fn quantize(v: f64, step: f64) -> f64 {
-    if step > 0.0 { (v / step).round() * step } else { v }
+    if step > 0.0 {
+        (v / step).round() * step
+    } else {
+        v
+    }
 }
 
 #[cfg(test)]
@@ -54,7 +58,10 @@ mod tests {
         }
         let mean = s / n as f64;
         let var = s2 / n as f64 - mean * mean;
-        assert!(mean.abs() < 0.03 && (var - 1.0).abs() < 0.05, "{mean} {var}");
+        assert!(
+            mean.abs() < 0.03 && (var - 1.0).abs() < 0.05,
+            "{mean} {var}"
+        );
         assert_eq!(quantize(0.123, 0.05), 0.1);
     }
 }
