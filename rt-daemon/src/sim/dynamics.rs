@@ -179,6 +179,7 @@ impl Inertia {
 
 /// Solves M·a = b for a symmetric positive definite 4×4 M by Cholesky (no allocation). With
 /// `lock_first`, the first coordinate is held (a₀ = 0) and the 3×3 rest is solved.
+#[allow(clippy::needless_range_loop)] // index loops read like the textbook recurrences
 pub fn solve_spd4(m: &[[f64; 4]; 4], b: &[f64; 4], lock_first: bool) -> [f64; 4] {
     let start = usize::from(lock_first);
     let mut l = [[0.0f64; 4]; 4];

@@ -8,6 +8,16 @@ use controller_core::hop::{HopConfig, HopController, initial_hop_policy};
 use controller_core::jump::{JumpConfig, JumpController, initial_jump_policy};
 use controller_core::{Joints, Sensors};
 
+// The C library provides memcpy/memset and the start files that call `main`; rustc links a
+// no_std binary without default libraries, so name it.
+#[link(name = "c")]
+unsafe extern "C" {}
+
+/// libcore is prebuilt with unwind tables that name this symbol; with panic = "abort" nothing
+/// ever calls it.
+#[unsafe(no_mangle)]
+pub extern "C" fn rust_eh_personality() {}
+
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo) -> ! {
     loop {}

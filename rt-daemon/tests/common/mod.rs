@@ -19,11 +19,14 @@ pub fn scenario(name: &str) -> PathBuf {
 
 /// A CSV with a header, as columns by name.
 pub struct Csv {
+    /// Column names.
     pub header: Vec<String>,
+    /// Rows of numbers.
     pub rows: Vec<Vec<f64>>,
 }
 
 impl Csv {
+    /// Reads a CSV file; panics (failing the test) on anything malformed.
     pub fn load(path: &std::path::Path) -> Csv {
         let text =
             std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -45,6 +48,7 @@ impl Csv {
         Csv { header, rows }
     }
 
+    /// One column by name.
     pub fn col(&self, name: &str) -> Vec<f64> {
         let i = self
             .header
@@ -58,12 +62,17 @@ impl Csv {
 /// First stance of a trajectory from its normal force (1 ms rows): touchdown time, duration
 /// (ms), impulse (N·s), and the peak force after the first `skip_ms` of stance.
 pub struct Stance {
+    /// First time with a normal force, s.
     pub touchdown_s: f64,
+    /// Rows with a normal force, ms.
     pub duration_ms: usize,
+    /// ∫F_n dt, N·s.
     pub impulse_ns: f64,
+    /// Largest normal force after the skipped start, N.
     pub peak_after_n: f64,
 }
 
+/// The first stance's measures.
 pub fn first_stance(t: &[f64], f_normal: &[f64], skip_ms: usize) -> Stance {
     let td = f_normal.iter().position(|&f| f > 0.0).expect("a touchdown");
     let lo = (td..f_normal.len())
