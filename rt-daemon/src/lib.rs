@@ -6,3 +6,4 @@ pub mod backend;
 pub mod rollout;
 pub mod scenario;
 pub mod sim;
+pub mod trace_csv;

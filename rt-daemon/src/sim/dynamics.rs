@@ -47,7 +47,8 @@ impl Trig {
             c1,
             s12,
             c12,
-            ck: knee.cos(),
+            // cos φ_knee = cos((φh + φk) − φh), from the sines and cosines at hand
+            ck: c12 * c1 + s12 * s1,
         }
     }
 }
