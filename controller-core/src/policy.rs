@@ -32,11 +32,18 @@ pub enum PolicyError {
 impl core::fmt::Display for PolicyError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            PolicyError::TooManyDimensions => write!(f, "a policy has at most {MAX_DIMS} dimensions"),
-            PolicyError::ParameterCount { expected, given } => {
-                write!(f, "the policy has {expected} parameters, {given} were given")
+            PolicyError::TooManyDimensions => {
+                write!(f, "a policy has at most {MAX_DIMS} dimensions")
             }
-            PolicyError::NonFinite { index } => write!(f, "parameter {index} is not a finite number"),
+            PolicyError::ParameterCount { expected, given } => {
+                write!(
+                    f,
+                    "the policy has {expected} parameters, {given} were given"
+                )
+            }
+            PolicyError::NonFinite { index } => {
+                write!(f, "parameter {index} is not a finite number")
+            }
         }
     }
 }

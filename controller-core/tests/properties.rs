@@ -30,10 +30,18 @@ fn sensors() -> impl Strategy<Value = Sensors> {
     })
 }
 
-fn check(cmd: Command, s: &Sensors, faults: Faults, limits: &SafetyLimits) -> Result<(), TestCaseError> {
+fn check(
+    cmd: Command,
+    s: &Sensors,
+    faults: Faults,
+    limits: &SafetyLimits,
+) -> Result<(), TestCaseError> {
     let w = cmd.w_des_radps;
     prop_assert!(w.is_finite(), "non-finite command {cmd:?} for {s:?}");
-    prop_assert!(w.hip.abs() <= limits.w_max_radps && w.knee.abs() <= limits.w_max_radps, "{cmd:?}");
+    prop_assert!(
+        w.hip.abs() <= limits.w_max_radps && w.knee.abs() <= limits.w_max_radps,
+        "{cmd:?}"
+    );
     if faults.any() {
         prop_assert_eq!(cmd, Command::SAFE);
     }

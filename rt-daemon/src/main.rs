@@ -68,10 +68,17 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Cmd::Simulate { scenario, out } => {
             let s = Scenario::load(&scenario)?;
-            s.run_to_file(&out).with_context(|| format!("running {}", scenario.display()))?;
+            s.run_to_file(&out)
+                .with_context(|| format!("running {}", scenario.display()))?;
             eprintln!("wrote {} ({} rows)", out.display(), s.ticks + 1);
         }
-        Cmd::Rollout { task, params, model, hops, out } => {
+        Cmd::Rollout {
+            task,
+            params,
+            model,
+            hops,
+            out,
+        } => {
             let model = Model::by_name_or_path(&model, Path::new("."))?;
             let options = SimOptions::for_model(&model);
             let geometry = model.geometry();
@@ -79,10 +86,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let mut samples = Vec::new();
             let json = match task {
                 Task::VerticalJump => {
-                    let cfg = JumpConfig { geometry, ..JumpConfig::default() };
+                    let cfg = JumpConfig {
+                        geometry,
+                        ..JumpConfig::default()
+                    };
                     let mut policy = initial_jump_policy(cfg.thrust_duration_s);
                     if let Some(p) = &params {
-                        policy.set_parameters(p).map_err(|e| anyhow::anyhow!("--params: {e}"))?;
+                        policy
+                            .set_parameters(p)
+                            .map_err(|e| anyhow::anyhow!("--params: {e}"))?;
                     }
                     let o = jump_rollout(&mut backend, cfg, policy, 10_000, &mut samples)?;
                     let r = o.record;
@@ -101,18 +113,29 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     )
                 }
                 Task::Hop => {
-                    let cfg = HopConfig { geometry, ..HopConfig::default() };
+                    let cfg = HopConfig {
+                        geometry,
+                        ..HopConfig::default()
+                    };
                     let policy = match &params {
                         Some(p) => hop_policy(p).map_err(|e| anyhow::anyhow!("--params: {e}"))?,
                         None => initial_hop_policy(),
                     };
-                    let o = hop_rollout(&mut backend, cfg, policy, hops, 0.1, 60_000, &mut samples)?;
+                    let o =
+                        hop_rollout(&mut backend, cfg, policy, hops, 0.1, 60_000, &mut samples)?;
                     if o.steps.len() < hops as usize {
-                        bail!("only {} of {hops} hops before the time limit", o.steps.len());
+                        bail!(
+                            "only {} of {hops} hops before the time limit",
+                            o.steps.len()
+                        );
                     }
                     let steps = &o.steps[..hops as usize];
                     let list = |f: fn(&controller_core::hop::HopStep) -> f64| {
-                        steps.iter().map(|s| format!("{:.6}", f(s))).collect::<Vec<_>>().join(", ")
+                        steps
+                            .iter()
+                            .map(|s| format!("{:.6}", f(s)))
+                            .collect::<Vec<_>>()
+                            .join(", ")
                     };
                     format!(
                         "{{\"task\": \"hop\", \"motor_work_j\": [{}], \"foot_clearance_m\": [{}], \
@@ -127,7 +150,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
             };
             if let Some(out) = out {
-                write_trace(&out, &samples).with_context(|| format!("writing {}", out.display()))?;
+                write_trace(&out, &samples)
+                    .with_context(|| format!("writing {}", out.display()))?;
                 eprintln!("wrote {} ({} rows)", out.display(), samples.len());
             }
             println!("{json}");

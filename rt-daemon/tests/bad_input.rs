@@ -33,7 +33,11 @@ impl Case {
     fn new(scenario: &str) -> Case {
         let dir = tempfile::tempdir().expect("a temp dir");
         std::fs::write(dir.path().join("scenario.toml"), scenario).expect("write");
-        std::fs::write(dir.path().join("commands.csv"), "t,w_des_hip,w_des_knee\n0,0,0\n0.02,1.0,-1.0\n").expect("write");
+        std::fs::write(
+            dir.path().join("commands.csv"),
+            "t,w_des_hip,w_des_knee\n0,0,0\n0.02,1.0,-1.0\n",
+        )
+        .expect("write");
         Case { dir }
     }
 
@@ -42,7 +46,9 @@ impl Case {
     }
 
     fn error(&self) -> String {
-        Scenario::load(&self.path()).expect_err("must be refused").to_string()
+        Scenario::load(&self.path())
+            .expect_err("must be refused")
+            .to_string()
     }
 
     /// Runs the binary: it must fail, say why on stderr, and write nothing.
@@ -70,7 +76,10 @@ fn names(msg: &str, file: &str, field: &str, problem: &str) {
 #[test]
 fn a_good_scenario_runs() {
     let case = Case::new(GOOD);
-    let rows = Scenario::load(&case.path()).expect("valid").rows().expect("runs");
+    let rows = Scenario::load(&case.path())
+        .expect("valid")
+        .rows()
+        .expect("runs");
     assert_eq!(rows.len(), 51);
     let out_csv = case.dir.path().join("out.csv");
     let status = Command::new(env!("CARGO_BIN_EXE_rt-daemon"))
@@ -81,14 +90,25 @@ fn a_good_scenario_runs() {
         .status()
         .expect("runs");
     assert!(status.success());
-    assert_eq!(std::fs::read_to_string(out_csv).expect("written").lines().count(), 52);
+    assert_eq!(
+        std::fs::read_to_string(out_csv)
+            .expect("written")
+            .lines()
+            .count(),
+        52
+    );
 }
 
 #[test]
 fn missing_field() {
     let case = Case::new(&GOOD.replace("drives = \"velocity\"\n", ""));
     names(&case.error(), "scenario.toml", "drives", "missing field");
-    names(&case.cli_refuses(), "scenario.toml", "drives", "missing field");
+    names(
+        &case.cli_refuses(),
+        "scenario.toml",
+        "drives",
+        "missing field",
+    );
 }
 
 #[test]
@@ -101,9 +121,15 @@ fn unknown_field() {
 
 #[test]
 fn non_finite_numbers() {
-    for (from, to, field) in
-        [("z = 0.6", "z = nan", "initial.z"), ("duration_s = 0.05", "duration_s = inf", "duration_s"), ("phi_knee = -0.6", "phi_knee = -0.6\ndphi_knee = -inf", "initial.dphi_knee")]
-    {
+    for (from, to, field) in [
+        ("z = 0.6", "z = nan", "initial.z"),
+        ("duration_s = 0.05", "duration_s = inf", "duration_s"),
+        (
+            "phi_knee = -0.6",
+            "phi_knee = -0.6\ndphi_knee = -inf",
+            "initial.dphi_knee",
+        ),
+    ] {
         let case = Case::new(&GOOD.replace(from, to));
         names(&case.error(), "scenario.toml", field, "finite");
         names(&case.cli_refuses(), "scenario.toml", field, "finite");
@@ -115,7 +141,12 @@ fn out_of_range_values() {
     let case = Case::new(&GOOD.replace("duration_s = 0.05", "duration_s = -1"));
     names(&case.error(), "scenario.toml", "duration_s", "must be in");
     let case = Case::new(&GOOD.replace("duration_s = 0.05", "duration_s = 0.05\nsubstep_s = 0.0"));
-    names(&case.cli_refuses(), "scenario.toml", "substep_s", "positive");
+    names(
+        &case.cli_refuses(),
+        "scenario.toml",
+        "substep_s",
+        "positive",
+    );
     let case = Case::new(&GOOD.replace("drives = \"velocity\"", "drives = \"torque\""));
     names(&case.error(), "scenario.toml", "torque", "unknown variant");
 }
@@ -128,17 +159,37 @@ fn with_model(model_toml: &str) -> Case {
 
 #[test]
 fn bad_model_files() {
-    let case = with_model(&DEFAULT_MODEL_TOML.replace("[base]\nmass_kg = 5.2", "[base]\nmass_kg = 0.0"));
+    let case =
+        with_model(&DEFAULT_MODEL_TOML.replace("[base]\nmass_kg = 5.2", "[base]\nmass_kg = 0.0"));
     names(&case.error(), "leg.toml", "base.mass_kg", "positive");
     names(&case.cli_refuses(), "leg.toml", "base.mass_kg", "positive");
     let case = with_model(&DEFAULT_MODEL_TOML.replace("stiffness = 2.0e6", "stiffness = -2.0e6"));
-    names(&case.cli_refuses(), "leg.toml", "ground.stiffness", "negative");
-    let case = with_model(&DEFAULT_MODEL_TOML.replace("kv_nms_per_rad = 20.0", "kv_nms_per_rad = nan"));
-    names(&case.cli_refuses(), "leg.toml", "drive.kv_nms_per_rad", "finite");
-    let case = with_model(&DEFAULT_MODEL_TOML.replace("[foot]\nradius_m = 0.02", "[foot]\nradius_m = 0.02\nshape = \"ball\""));
+    names(
+        &case.cli_refuses(),
+        "leg.toml",
+        "ground.stiffness",
+        "negative",
+    );
+    let case =
+        with_model(&DEFAULT_MODEL_TOML.replace("kv_nms_per_rad = 20.0", "kv_nms_per_rad = nan"));
+    names(
+        &case.cli_refuses(),
+        "leg.toml",
+        "drive.kv_nms_per_rad",
+        "finite",
+    );
+    let case = with_model(&DEFAULT_MODEL_TOML.replace(
+        "[foot]\nradius_m = 0.02",
+        "[foot]\nradius_m = 0.02\nshape = \"ball\"",
+    ));
     names(&case.cli_refuses(), "leg.toml", "shape", "unknown field");
     let case = with_model(&DEFAULT_MODEL_TOML.replace("motor_inertia_kgm2 = 0.033", ""));
-    names(&case.cli_refuses(), "leg.toml", "motor_inertia_kgm2", "missing field");
+    names(
+        &case.cli_refuses(),
+        "leg.toml",
+        "motor_inertia_kgm2",
+        "missing field",
+    );
     let case = Case::new(&GOOD.replace("model = \"default\"", "model = \"nowhere.toml\""));
     names(&case.cli_refuses(), "nowhere.toml", "", "cannot read");
 }

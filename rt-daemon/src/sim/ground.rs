@@ -46,3 +46,36 @@ impl GroundContact {
         (tangential, normal)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::model::Model;
+
+    #[test]
+    fn sticks_below_traction_and_slips_beyond() {
+        let g = Model::default_model().ground;
+        let mut c = GroundContact::default();
+        // touchdown at x = 0, 1 mm deep
+        let (ft, fn_) = c.forces(&g, 0.0, -1e-3, 0.0, 0.0);
+        assert_eq!(ft, 0.0);
+        assert!(fn_ > 0.0);
+        // 0.5 mm sideways: the anchor spring holds
+        let (ft, fn_) = c.forces(&g, 5e-4, -1e-3, 0.0, 0.0);
+        assert!(!c.slipping);
+        assert!(
+            (ft + g.tangential_stiffness_n_per_m * 5e-4).abs() < 1e-9,
+            "{ft}"
+        );
+        assert!(ft.abs() < g.friction * fn_);
+        // 5 cm sideways: far beyond μ·F_n, so it slips and the force is capped
+        let (ft, fn_) = c.forces(&g, 0.05, -1e-3, 0.0, 0.0);
+        assert!(c.slipping);
+        assert!((ft.abs() - g.friction * fn_).abs() < 1e-9 && ft < 0.0);
+        // the anchor was dragged: back at 5 cm, it is a small spring again, not a huge one
+        let (ft, _) = c.forces(&g, 0.05, -1e-3, 0.0, 0.0);
+        assert!(ft.abs() <= g.friction * fn_ + 1e-9);
+        // lift-off forgets the anchor
+        assert_eq!(c.forces(&g, 0.05, 1e-3, 0.0, 0.0), (0.0, 0.0));
+    }
+}
