@@ -2,95 +2,54 @@
 #![no_std]
 #![warn(missing_docs)]
 
-/// Version of the message layout; part of every service name, so that a daemon and a learner
-/// built from different schemas never meet on the same service.
-pub const SCHEMA_VERSION: u16 = 1;
+mod command;
+mod names;
+mod request;
+mod status;
+mod trace;
 
-/// Longest robot name, bytes.
-pub const MAX_ROBOT_NAME: usize = 32;
-/// Longest service name, bytes.
-pub const MAX_SERVICE_NAME: usize = 64;
+pub use command::{Command, CommandKind};
+pub use names::{MAX_ROBOT_NAME, MAX_SERVICE_NAME, NameError, Service, service_name};
+pub use request::{
+    MAX_PARAMS, Rejection, RejectReason, RolloutRequest, SettingsRange, Task, TaskSettings, ValidRequest,
+};
+pub use status::{LoopStats, Mode, Status};
+pub use trace::{MAX_TRACE_SAMPLES, Outcome, TraceHeader, TraceSample};
 
-/// The services a daemon offers.
+/// Version of the message layout; part of every service name and every message, so that a
+/// daemon and a learner built from different schemas never exchange data.
+pub const SCHEMA_VERSION: u32 = 1;
+
+/// Why a received message is not acceptable (status, trace header, command).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Service {
-    /// Learner → daemon: rollout requests.
-    RolloutRequest,
-    /// Daemon → learner: rollout traces.
-    RolloutTrace,
-    /// Daemon → learner: status.
-    Status,
-    /// Learner → daemon: stop, e-stop, reset, enable.
-    Command,
+pub enum SchemaError {
+    /// The message carries another schema version.
+    Version {
+        /// What it carries.
+        found: u32,
+    },
+    /// A `u32` code names no known value of its field.
+    UnknownCode {
+        /// The field.
+        field: &'static str,
+        /// The code.
+        code: u32,
+    },
+    /// A count or number is out of its range.
+    OutOfRange {
+        /// The field.
+        field: &'static str,
+    },
 }
 
-impl Service {
-    /// The last component of the service name.
-    pub const fn suffix(self) -> &'static str {
+impl core::fmt::Display for SchemaError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            Service::RolloutRequest => "rollout-request",
-            Service::RolloutTrace => "rollout-trace",
-            Service::Status => "status",
-            Service::Command => "command",
+            SchemaError::Version { found } => {
+                write!(f, "schema version {found}, this build speaks {SCHEMA_VERSION}")
+            }
+            SchemaError::UnknownCode { field, code } => write!(f, "`{field}`: unknown code {code}"),
+            SchemaError::OutOfRange { field } => write!(f, "`{field}` is out of range"),
         }
-    }
-}
-
-/// Why a service name cannot be made.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum NameError {
-    /// The robot name is empty, too long, or has a character other than ASCII letters, digits,
-    /// `-` and `_`.
-    RobotName,
-}
-
-/// The service name `<robot>/v<SCHEMA_VERSION>/<service>`, e.g. `leg0/v1/rollout-request`.
-pub fn service_name(
-    robot: &str,
-    service: Service,
-) -> Result<heapless::String<MAX_SERVICE_NAME>, NameError> {
-    let valid = !robot.is_empty()
-        && robot.len() <= MAX_ROBOT_NAME
-        && robot
-            .bytes()
-            .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_');
-    if !valid {
-        return Err(NameError::RobotName);
-    }
-    let mut name = heapless::String::new();
-    let mut version = [0u8; 5];
-    let digits = format_u16(SCHEMA_VERSION, &mut version);
-    for part in [robot, "/v", digits, "/", service.suffix()] {
-        name.push_str(part).map_err(|_| NameError::RobotName)?;
-    }
-    Ok(name)
-}
-
-fn format_u16(mut v: u16, buf: &mut [u8; 5]) -> &str {
-    let mut i = buf.len();
-    loop {
-        i -= 1;
-        buf[i] = b'0' + (v % 10) as u8;
-        v /= 10;
-        if v == 0 {
-            break;
-        }
-    }
-    core::str::from_utf8(&buf[i..]).unwrap_or("0")
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn names_carry_robot_and_version() {
-        let n = service_name("leg0", Service::RolloutRequest).expect("valid");
-        assert_eq!(n.as_str(), "leg0/v1/rollout-request");
-        assert_eq!(service_name("", Service::Status), Err(NameError::RobotName));
-        assert_eq!(
-            service_name("leg/0", Service::Status),
-            Err(NameError::RobotName)
-        );
     }
 }

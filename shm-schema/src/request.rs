@@ -1,0 +1,368 @@
+//! The rollout request (learner → daemon) and its validation.
+
+use crate::SCHEMA_VERSION;
+use iceoryx2_bb_derive_macros::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+
+/// Most policy parameters a request carries.
+pub const MAX_PARAMS: usize = 16;
+
+/// The tasks of the paper.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum Task {
+    /// Jump from rest, maximising height (section IV-A): 10 parameters, hip then knee desired
+    /// motor velocities at the basis centres, rad/s.
+    VerticalJump = 1,
+    /// Jump from rest to a target distance (section IV-B): the same 10 parameters.
+    LongJump = 2,
+    /// Periodic hopping (section V): 7 parameters, l_td (m), five c_z(η) weights (N/m), l0_z (m).
+    Hop = 3,
+}
+
+impl Task {
+    /// The task of a wire code.
+    pub fn from_code(code: u32) -> Option<Task> {
+        match code {
+            1 => Some(Task::VerticalJump),
+            2 => Some(Task::LongJump),
+            3 => Some(Task::Hop),
+            _ => None,
+        }
+    }
+
+    /// Number of policy parameters.
+    pub const fn parameter_count(self) -> usize {
+        match self {
+            Task::VerticalJump | Task::LongJump => 10,
+            Task::Hop => 7,
+        }
+    }
+
+    /// The task's command-line name.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Task::VerticalJump => "vertical-jump",
+            Task::LongJump => "long-jump",
+            Task::Hop => "hop",
+        }
+    }
+}
+
+/// Settings of a rollout besides the policy.
+///
+/// # Safety
+/// Plain `f64`/`u32` fields, `#[repr(C)]`, no padding holes that carry meaning.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("scarleth_rl::TaskSettings")]
+pub struct TaskSettings {
+    /// Jumps: start height z0 of the base, m (paper: 0.4).
+    pub start_height_m: f64,
+    /// Jumps: policy duration t_N, s (paper: 0.3).
+    pub thrust_duration_s: f64,
+    /// Constant upward force on the base, N (paper: 0 for the vertical jump, on for the long
+    /// jump and hopping). Honoured by the simulator; on the robot it is the payload springs.
+    pub compensation_force_n: f64,
+    /// Hopping: height above touchdown the rollout starts from, m.
+    pub drop_height_m: f64,
+    /// Hopping: hops per rollout (paper: 10).
+    pub hops: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
+}
+
+impl TaskSettings {
+    /// The paper's settings for `task`.
+    pub const fn for_task(task: Task) -> Self {
+        match task {
+            Task::VerticalJump => Self::jump(0.0),
+            Task::LongJump => Self::jump(30.0),
+            Task::Hop => Self {
+                start_height_m: 0.0,
+                thrust_duration_s: 0.0,
+                compensation_force_n: 30.0,
+                drop_height_m: 0.1,
+                hops: 10,
+                reserved: 0,
+            },
+        }
+    }
+
+    const fn jump(compensation_force_n: f64) -> Self {
+        Self {
+            start_height_m: 0.4,
+            thrust_duration_s: 0.3,
+            compensation_force_n,
+            drop_height_m: 0.0,
+            hops: 0,
+            reserved: 0,
+        }
+    }
+}
+
+/// The accepted ranges of the settings (inclusive).
+pub struct SettingsRange;
+
+impl SettingsRange {
+    /// z0, m.
+    pub const START_HEIGHT_M: (f64, f64) = (0.25, 0.5);
+    /// t_N, s.
+    pub const THRUST_DURATION_S: (f64, f64) = (0.05, 1.0);
+    /// Compensation force, N.
+    pub const COMPENSATION_FORCE_N: (f64, f64) = (0.0, 60.0);
+    /// Hopping drop height, m.
+    pub const DROP_HEIGHT_M: (f64, f64) = (0.0, 0.3);
+    /// Hops per rollout.
+    pub const HOPS: (u32, u32) = (1, 30);
+    /// |jump motor velocity parameter|, rad/s (the drives clamp to 16 rad/s anyway).
+    pub const JUMP_VELOCITY_RADPS: f64 = 50.0;
+    /// Hopping l_td and l0_z, m.
+    pub const HOP_LENGTH_M: (f64, f64) = (0.15, 0.52);
+    /// Hopping c_z weights, N/m.
+    pub const HOP_STIFFNESS_N_PER_M: (f64, f64) = (0.0, 20_000.0);
+}
+
+/// A request for one rollout of a policy.
+///
+/// # Safety
+/// `#[repr(C)]`, fixed-size, no pointers; the task travels as a `u32` code so that any bit
+/// pattern is a valid value of this type and [`RolloutRequest::validate`] decides.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("scarleth_rl::RolloutRequest")]
+pub struct RolloutRequest {
+    /// Must be [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// [`Task`] code.
+    pub task: u32,
+    /// Chosen by the client; echoed in the trace header.
+    pub request_id: u64,
+    /// Number of valid entries of `params`.
+    pub param_count: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
+    /// Policy parameters; entries past `param_count` are ignored.
+    pub params: [f64; MAX_PARAMS],
+    /// Task settings.
+    pub settings: TaskSettings,
+}
+
+/// Why a request is rejected (a code in the trace header).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum RejectReason {
+    /// Not rejected.
+    None = 0,
+    /// Another schema version.
+    SchemaVersion = 1,
+    /// Unknown task code.
+    UnknownTask = 2,
+    /// `param_count` is not the task's parameter count.
+    ParameterCount = 3,
+    /// A parameter is NaN or infinite (detail: its index).
+    NonFiniteParameter = 4,
+    /// A parameter is outside its range (detail: its index).
+    ParameterOutOfRange = 5,
+    /// A setting is non-finite or out of range (detail: which, see [`Rejection::setting_name`]).
+    SettingOutOfRange = 6,
+    /// The daemon is faulted, stopped or busy.
+    NotReady = 7,
+}
+
+impl RejectReason {
+    /// The reason of a wire code (unknown codes are `None`).
+    pub fn from_code(code: u32) -> Option<RejectReason> {
+        Some(match code {
+            0 => RejectReason::None,
+            1 => RejectReason::SchemaVersion,
+            2 => RejectReason::UnknownTask,
+            3 => RejectReason::ParameterCount,
+            4 => RejectReason::NonFiniteParameter,
+            5 => RejectReason::ParameterOutOfRange,
+            6 => RejectReason::SettingOutOfRange,
+            7 => RejectReason::NotReady,
+            _ => return None,
+        })
+    }
+}
+
+/// A rejection: the reason and a detail (a parameter index or setting number).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Rejection {
+    /// Why.
+    pub reason: RejectReason,
+    /// Which parameter or setting, where that applies.
+    pub detail: u32,
+}
+
+const SETTING_NAMES: [&str; 5] = ["start_height_m", "thrust_duration_s", "compensation_force_n", "drop_height_m", "hops"];
+
+impl Rejection {
+    /// The setting a [`RejectReason::SettingOutOfRange`] detail names.
+    pub fn setting_name(detail: u32) -> &'static str {
+        SETTING_NAMES.get(detail as usize).copied().unwrap_or("?")
+    }
+}
+
+impl core::fmt::Display for Rejection {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        let d = self.detail;
+        match self.reason {
+            RejectReason::None => write!(f, "accepted"),
+            RejectReason::SchemaVersion => write!(f, "schema version {d}, the daemon speaks {SCHEMA_VERSION}"),
+            RejectReason::UnknownTask => write!(f, "unknown task code {d}"),
+            RejectReason::ParameterCount => write!(f, "{d} parameters given, the task has another count"),
+            RejectReason::NonFiniteParameter => write!(f, "parameter {d} is not finite"),
+            RejectReason::ParameterOutOfRange => write!(f, "parameter {d} is out of range"),
+            RejectReason::SettingOutOfRange => write!(f, "setting `{}` is out of range", Self::setting_name(d)),
+            RejectReason::NotReady => write!(f, "the daemon is not ready (faulted, stopped or busy)"),
+        }
+    }
+}
+
+/// A request that passed [`RolloutRequest::validate`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ValidRequest {
+    /// The task.
+    pub task: Task,
+    /// The request id.
+    pub request_id: u64,
+    /// The parameters (`task.parameter_count()` of them, then zeros).
+    pub params: [f64; MAX_PARAMS],
+    /// The settings.
+    pub settings: TaskSettings,
+}
+
+impl ValidRequest {
+    /// The task's parameters.
+    pub fn params(&self) -> &[f64] {
+        &self.params[..self.task.parameter_count()]
+    }
+}
+
+impl RolloutRequest {
+    /// A request for `task` with `params` and the task's default settings. Parameters beyond
+    /// [`MAX_PARAMS`] are dropped (and the count then fails validation on the daemon's side).
+    pub fn new(task: Task, request_id: u64, params: &[f64]) -> Self {
+        let mut p = [0.0; MAX_PARAMS];
+        for (d, s) in p.iter_mut().zip(params) {
+            *d = *s;
+        }
+        Self {
+            schema_version: SCHEMA_VERSION,
+            task: task as u32,
+            request_id,
+            param_count: params.len() as u32,
+            reserved: 0,
+            params: p,
+            settings: TaskSettings::for_task(task),
+        }
+    }
+
+    /// Checks every field: schema version, task, parameter count, finiteness and range of
+    /// every parameter and setting.
+    pub fn validate(&self) -> Result<ValidRequest, Rejection> {
+        let reject = |reason, detail| Err(Rejection { reason, detail });
+        if self.schema_version != SCHEMA_VERSION {
+            return reject(RejectReason::SchemaVersion, self.schema_version);
+        }
+        let Some(task) = Task::from_code(self.task) else {
+            return reject(RejectReason::UnknownTask, self.task);
+        };
+        let n = task.parameter_count();
+        if self.param_count as usize != n {
+            return reject(RejectReason::ParameterCount, self.param_count);
+        }
+        for (i, &p) in self.params[..n].iter().enumerate() {
+            if !p.is_finite() {
+                return reject(RejectReason::NonFiniteParameter, i as u32);
+            }
+            let ok = match task {
+                Task::VerticalJump | Task::LongJump => p.abs() <= SettingsRange::JUMP_VELOCITY_RADPS,
+                Task::Hop if i == 0 || i == n - 1 => within(p, SettingsRange::HOP_LENGTH_M),
+                Task::Hop => within(p, SettingsRange::HOP_STIFFNESS_N_PER_M),
+            };
+            if !ok {
+                return reject(RejectReason::ParameterOutOfRange, i as u32);
+            }
+        }
+        let s = &self.settings;
+        let checks: [(bool, u32); 5] = match task {
+            Task::VerticalJump | Task::LongJump => [
+                (within(s.start_height_m, SettingsRange::START_HEIGHT_M), 0),
+                (within(s.thrust_duration_s, SettingsRange::THRUST_DURATION_S), 1),
+                (within(s.compensation_force_n, SettingsRange::COMPENSATION_FORCE_N), 2),
+                (s.drop_height_m.is_finite(), 3),
+                (true, 4),
+            ],
+            Task::Hop => [
+                (s.start_height_m.is_finite(), 0),
+                (s.thrust_duration_s.is_finite(), 1),
+                (within(s.compensation_force_n, SettingsRange::COMPENSATION_FORCE_N), 2),
+                (within(s.drop_height_m, SettingsRange::DROP_HEIGHT_M), 3),
+                (s.hops >= SettingsRange::HOPS.0 && s.hops <= SettingsRange::HOPS.1, 4),
+            ],
+        };
+        if let Some(&(_, which)) = checks.iter().find(|(ok, _)| !ok) {
+            return reject(RejectReason::SettingOutOfRange, which);
+        }
+        let mut params = [0.0; MAX_PARAMS];
+        params[..n].copy_from_slice(&self.params[..n]);
+        Ok(ValidRequest { task, request_id: self.request_id, params, settings: *s })
+    }
+}
+
+fn within(v: f64, (lo, hi): (f64, f64)) -> bool {
+    v.is_finite() && v >= lo && v <= hi
+}
+
+const _: () = assert!(core::mem::size_of::<TaskSettings>() == 40);
+const _: () = assert!(core::mem::size_of::<RolloutRequest>() == 24 + 8 * MAX_PARAMS + 40);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn jump() -> RolloutRequest {
+        RolloutRequest::new(Task::VerticalJump, 7, &[1.0; 10])
+    }
+
+    #[test]
+    fn a_good_request_passes() {
+        let v = jump().validate().expect("valid");
+        assert_eq!(v.task, Task::VerticalJump);
+        assert_eq!(v.params(), &[1.0; 10]);
+        assert!(RolloutRequest::new(Task::Hop, 1, &[0.35, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 0.35]).validate().is_ok());
+    }
+
+    #[test]
+    fn each_bad_field_is_rejected_with_its_reason() {
+        let mut r = jump();
+        r.schema_version = 2;
+        assert_eq!(r.validate().map(|_| ()), Err(Rejection { reason: RejectReason::SchemaVersion, detail: 2 }));
+        let mut r = jump();
+        r.task = 99;
+        assert_eq!(r.validate().map(|_| ()).map_err(|e| e.reason), Err(RejectReason::UnknownTask));
+        let r = RolloutRequest::new(Task::VerticalJump, 1, &[1.0; 7]);
+        assert_eq!(r.validate().map(|_| ()).map_err(|e| e.reason), Err(RejectReason::ParameterCount));
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let mut r = jump();
+            r.params[3] = bad;
+            assert_eq!(r.validate().map(|_| ()), Err(Rejection { reason: RejectReason::NonFiniteParameter, detail: 3 }));
+        }
+        let mut r = jump();
+        r.params[0] = 1e6;
+        assert_eq!(r.validate().map(|_| ()).map_err(|e| e.reason), Err(RejectReason::ParameterOutOfRange));
+        let mut r = jump();
+        r.settings.start_height_m = 2.0;
+        assert_eq!(r.validate().map(|_| ()), Err(Rejection { reason: RejectReason::SettingOutOfRange, detail: 0 }));
+        let mut r = jump();
+        r.settings.thrust_duration_s = f64::NAN;
+        assert_eq!(r.validate().map(|_| ()), Err(Rejection { reason: RejectReason::SettingOutOfRange, detail: 1 }));
+        let mut r = RolloutRequest::new(Task::Hop, 1, &[0.35, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 0.35]);
+        r.settings.hops = 0;
+        assert_eq!(r.validate().map(|_| ()), Err(Rejection { reason: RejectReason::SettingOutOfRange, detail: 4 }));
+        assert_eq!(Rejection::setting_name(4), "hops");
+    }
+}
