@@ -117,7 +117,14 @@ impl GaussianBasis {
             }
             return n;
         }
-        let t = if t.is_finite() { t } else { self.start };
+        // far outside the interval the normalised values no longer change (the nearest end's
+        // function is 1); clamping keeps (t − c)² from overflowing
+        let span = self.end - self.start;
+        let t = if t.is_finite() {
+            t.clamp(self.start - 10.0 * span, self.end + 10.0 * span)
+        } else {
+            self.start
+        };
         let inv = 1.0 / (2.0 * self.sigma() * self.sigma());
         let mut log_psi = [0.0f64; MAX_BASIS];
         let mut max = f64::NEG_INFINITY;
@@ -154,7 +161,7 @@ mod tests {
     fn sums_to_one_and_peaks_at_centres() {
         let b = GaussianBasis::new(0.0, 0.3, 5).expect("valid");
         let mut g = [0.0; MAX_BASIS];
-        for &t in &[-10.0, 0.0, 0.1, 0.3, 1e6] {
+        for &t in &[-10.0, 0.0, 0.1, 0.3, 1e6, 1e300, -f64::MAX] {
             let n = b.eval(t, &mut g);
             assert_eq!(n, 5);
             assert!((g[..5].iter().sum::<f64>() - 1.0).abs() < 1e-12);

@@ -63,13 +63,20 @@ impl LocomotionTime {
         if !(z_m.is_finite() && dz_mps.is_finite() && force_z_n.is_finite()) {
             return self.eta;
         }
-        self.spring_energy_j -= 0.5 * (force_z_n + self.force_prev_n) * (z_m - self.z_prev_m);
+        let energy =
+            self.spring_energy_j - 0.5 * (force_z_n + self.force_prev_n) * (z_m - self.z_prev_m);
+        let eta = Self::eta_of(
+            dz_mps,
+            self.gravity_mps2 * (z_m - self.z_td_m) + energy / self.mass_kg,
+        );
+        if !(energy.is_finite() && eta.is_finite()) {
+            // absurd (finite but huge) input: keep the last finite state
+            return self.eta;
+        }
+        self.spring_energy_j = energy;
         self.z_prev_m = z_m;
         self.force_prev_n = force_z_n;
-        self.eta = Self::eta_of(
-            dz_mps,
-            self.gravity_mps2 * (z_m - self.z_td_m) + self.spring_energy_j / self.mass_kg,
-        );
+        self.eta = eta;
         self.eta
     }
 
@@ -86,7 +93,12 @@ impl LocomotionTime {
                 0.0
             };
         }
-        (dz_mps / libm::sqrt(den2)).clamp(-1.0, 1.0)
+        let eta = dz_mps / libm::sqrt(den2);
+        if eta.is_finite() {
+            eta.clamp(-1.0, 1.0)
+        } else {
+            0.0
+        }
     }
 }
 

@@ -15,7 +15,7 @@
 //! P_mot = ω_mot·T (eq. 13), and the foot clearance of the flight (eq. 14).
 
 use crate::basis::GaussianBasis;
-use crate::contact::{ContactConfig, ContactDetector, ContactEvent};
+use crate::contact::{ContactConfig, ContactDetector};
 use crate::eta::LocomotionTime;
 use crate::jump::{position_command, sea_states};
 use crate::kinematics::LegGeometry;
@@ -185,7 +185,11 @@ impl HopController {
     /// A controller playing `policy` (see [`hop_policy`]); it starts in flight.
     pub fn new(config: HopConfig, policy: Policy) -> Result<Self, HopError> {
         let d = policy.dims();
-        if d.len() != 3 || d[0].basis.count() != 1 || d[2].basis.count() != 1 {
+        if d.len() != 3
+            || d[0].basis.count() != 1
+            || d[1].basis.interval() != (-1.0, 1.0)
+            || d[2].basis.count() != 1
+        {
             return Err(HopError::PolicyShape);
         }
         let positive = |v: f64| v.is_finite() && v > 0.0;
@@ -282,21 +286,26 @@ impl HopController {
             0.0
         };
         let foot = self.config.geometry.foot_contact(s.joint_rad);
-        let event = self.contact.update(s.deflection_rad().knee, s.z_m + foot.y);
+        self.contact.update(s.deflection_rad().knee, s.z_m + foot.y);
         self.phase_time_s += dt_s;
         match self.phase {
             HopPhase::Flight => {
                 if let Some(step) = self.steps.last_mut().filter(|st| !st.complete) {
                     step.foot_clearance_m = step.foot_clearance_m.max(s.z_m + foot.y);
                 }
-                if event == Some(ContactEvent::Touchdown) && s.dz_mps < 0.0 {
+                // act on the debounced level, not only its edge: an edge whose gate failed
+                // must not leave the controller and the detector disagreeing
+                if self.contact.in_contact() && s.dz_mps < 0.0 {
                     self.begin_stance(s);
                     return self.stance(s, dt_s);
                 }
                 self.flight(s)
             }
             HopPhase::Stance => {
-                if event == Some(ContactEvent::LiftOff) && self.eta.eta() > 0.0 {
+                // lift-off after the bottom of the stance; a foot clearly in the air ends the
+                // stance whatever η says (a bad policy can leave the ground early)
+                let airborne = s.z_m + foot.y > self.config.contact.max_touchdown_height_m;
+                if !self.contact.in_contact() && (self.eta.eta() > 0.0 || airborne) {
                     self.end_stance(s);
                     return self.flight(s);
                 }

@@ -14,7 +14,7 @@
 //! touchdown offset Δx = x0 − x_td (eq. 7).
 
 use crate::basis::GaussianBasis;
-use crate::contact::{ContactConfig, ContactDetector, ContactEvent};
+use crate::contact::{ContactConfig, ContactDetector};
 use crate::kinematics::LegGeometry;
 use crate::policy::{Policy, PolicyDim};
 use crate::safety::{Faults, Safety, SafetyLimits};
@@ -238,6 +238,8 @@ impl JumpController {
         let positive = |v: f64| v.is_finite() && v > 0.0;
         if !(positive(config.thrust_duration_s)
             && positive(config.weight_n)
+            && positive(config.hip.spring_nm_per_rad)
+            && positive(config.knee.spring_nm_per_rad)
             && positive(config.settle_time_s)
             && positive(config.prepare_timeout_s)
             && positive(config.flight_timeout_s)
@@ -317,7 +319,7 @@ impl JumpController {
             0.0
         };
         let foot_height = s.z_m + self.config.geometry.foot_contact(s.joint_rad).y;
-        let event = self.contact.update(s.deflection_rad().knee, foot_height);
+        self.contact.update(s.deflection_rad().knee, foot_height);
         self.phase_time_s += dt_s;
         let c = self.config;
         match self.phase {
@@ -331,7 +333,7 @@ impl JumpController {
             }
             JumpPhase::Thrust => {
                 self.record.min_z_thrust_m = self.record.min_z_thrust_m.min(s.z_m);
-                let lifted = event == Some(ContactEvent::LiftOff) && s.dz_mps > 0.0;
+                let lifted = !self.contact.in_contact() && s.dz_mps > 0.0;
                 if lifted || self.phase_time_s > c.thrust_duration_s {
                     self.record.lift_off = lifted;
                     self.record.left_ground = lifted;
@@ -345,7 +347,7 @@ impl JumpController {
                 self.thrust_command(s)
             }
             JumpPhase::Flight => {
-                if !self.record.left_ground && event == Some(ContactEvent::LiftOff) {
+                if !self.record.left_ground && !self.contact.in_contact() {
                     // t_N passed on the ground; the jump's real lift-off is now
                     self.record.left_ground = true;
                     self.record.t_lift_off_s = c.thrust_duration_s + self.phase_time_s;

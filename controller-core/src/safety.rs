@@ -3,7 +3,8 @@
 //! - non-finite sensor values → the safe command (ω_des = 0, the drives hold) and a fault;
 //! - a spring deflection beyond its limit (over-torque) → safe command and a fault;
 //! - a non-finite command from a controller → safe command and a fault;
-//! - ω_des is clamped to ±w_max, and a motor at the end of its joint's range may only move back.
+//! - ω_des is clamped to ±w_max, and a motor (or its joint) at the end of the joint's range
+//!   may only move back.
 //!
 //! A fault is latched: nothing but an explicit [`Safety::clear`] (the daemon's reset command)
 //! clears it.
@@ -121,27 +122,32 @@ impl Safety {
             return Command::SAFE;
         }
         let w = self.limits.w_max_radps;
-        let one = |w_des: f64, motor: f64, (lo, hi): (f64, f64)| {
+        // a motor, or the joint it drives through the spring, at the end of the range may
+        // only move back
+        let one = |w_des: f64, motor: f64, joint: f64, (lo, hi): (f64, f64)| {
             let mut v = w_des.clamp(-w, w);
-            if motor <= lo {
+            if motor <= lo || joint <= lo {
                 v = v.max(0.0);
             }
-            if motor >= hi {
+            if motor >= hi || joint >= hi {
                 v = v.min(0.0);
             }
             v
         };
+        let l = &self.limits;
         Command {
             w_des_radps: Joints::new(
                 one(
                     cmd.w_des_radps.hip,
                     s.motor_rad.hip,
-                    self.limits.hip_range_rad,
+                    s.joint_rad.hip,
+                    l.hip_range_rad,
                 ),
                 one(
                     cmd.w_des_radps.knee,
                     s.motor_rad.knee,
-                    self.limits.knee_range_rad,
+                    s.joint_rad.knee,
+                    l.knee_range_rad,
                 ),
             ),
         }

@@ -49,7 +49,8 @@ pub struct SeaGains {
     /// Spring stiffness c, Nm/rad (70 on the default model).
     pub spring_nm_per_rad: f64,
     /// Deflection-loop gain k_δ, 1/s: how fast a deflection error is closed by motor velocity.
-    /// Default 40 1/s (a 25 ms time constant, well inside the drive's bandwidth).
+    /// Default 100 1/s (a 10 ms time constant, inside the drive's ≈ 28 Hz velocity loop; at
+    /// 40 1/s the torque lagged so much that the hopping stance gained energy every step).
     pub deflection_gain_per_s: f64,
     /// Joint position stiffness K_p, Nm/rad. Default 60 Nm/rad.
     pub kp_nm_per_rad: f64,

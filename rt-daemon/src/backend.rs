@@ -15,6 +15,8 @@ pub enum BackendErrorKind {
     Bus,
     /// A device did not answer in time.
     Timeout,
+    /// A requested pose is out of reach.
+    Unreachable,
 }
 
 /// A backend's error.
@@ -23,11 +25,37 @@ pub trait BackendError: std::error::Error {
     fn kind(&self) -> BackendErrorKind;
 }
 
+/// Where a rollout starts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StartPose {
+    /// Standing at rest, base at `height_m`, foot at `leg_angle_rad` (jumps).
+    Standing {
+        /// Base height, m.
+        height_m: f64,
+        /// Leg angle, rad.
+        leg_angle_rad: f64,
+    },
+    /// Hanging at rest with the leg at `leg_length_m`, the foot `drop_m` above the ground
+    /// (hopping starts by falling into its first stance).
+    Hanging {
+        /// Leg length, m.
+        leg_length_m: f64,
+        /// Foot height above the ground, m.
+        drop_m: f64,
+    },
+}
+
 /// The robot as the RT loop sees it, one 1 ms tick at a time: read → (controller) → write →
 /// advance.
 pub trait Backend {
     /// The backend's error.
     type Error: BackendError;
+    /// Whether this is a simulation (faults then end the rollout, not the daemon's service).
+    const SIMULATED: bool;
+    /// Gets the robot into `pose` before a rollout, with the payload-compensation force
+    /// `compensation_force_n`. The simulator resets its state; hardware leaves the motion to
+    /// the controller's prepare phase and only checks it can.
+    fn prepare(&mut self, pose: &StartPose, compensation_force_n: f64) -> Result<(), Self::Error>;
     /// This tick's sensor readings.
     fn read(&mut self) -> Result<Sensors, Self::Error>;
     /// This tick's motor-velocity command.
@@ -45,11 +73,17 @@ pub enum SimError {
         /// When, ms.
         time_ms: u64,
     },
+    /// The start pose is out of the leg's reach.
+    #[error("the start pose is out of the leg's reach")]
+    Unreachable,
 }
 
 impl BackendError for SimError {
     fn kind(&self) -> BackendErrorKind {
-        BackendErrorKind::Diverged
+        match self {
+            SimError::Diverged { .. } => BackendErrorKind::Diverged,
+            SimError::Unreachable => BackendErrorKind::Unreachable,
+        }
     }
 }
 
@@ -69,6 +103,39 @@ impl SimBackend {
 
 impl Backend for SimBackend {
     type Error = SimError;
+    const SIMULATED: bool = true;
+
+    fn prepare(&mut self, pose: &StartPose, compensation_force_n: f64) -> Result<(), SimError> {
+        self.sim.set_compensation_force(compensation_force_n);
+        let state = match *pose {
+            StartPose::Standing {
+                height_m,
+                leg_angle_rad,
+            } => self
+                .sim
+                .standing_state(height_m, leg_angle_rad)
+                .ok_or(SimError::Unreachable)?,
+            StartPose::Hanging {
+                leg_length_m,
+                drop_m,
+            } => {
+                let q = self
+                    .sim
+                    .model()
+                    .geometry()
+                    .inverse(leg_length_m, 0.0)
+                    .map_err(|_| SimError::Unreachable)?;
+                crate::sim::State {
+                    z: leg_length_m + drop_m,
+                    joint: q,
+                    motor: q,
+                    ..Default::default()
+                }
+            }
+        };
+        self.sim.reset(state);
+        Ok(())
+    }
 
     fn read(&mut self) -> Result<Sensors, SimError> {
         Ok(self.sim.sensors())

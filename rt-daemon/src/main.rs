@@ -7,14 +7,16 @@
 
 use anyhow::{Context, bail};
 use clap::{Parser, Subcommand, ValueEnum};
-use controller_core::hop::{HopConfig, hop_policy, initial_hop_policy};
-use controller_core::jump::{JumpConfig, initial_jump_policy};
+use controller_core::hop::INITIAL_HOP_THETA;
+use controller_core::jump::INITIAL_JUMP_THETA;
 use rt_daemon::backend::SimBackend;
-use rt_daemon::rollout::{hop_rollout, jump_rollout};
+use rt_daemon::daemon::executor::RobotParams;
+use rt_daemon::rollout;
 use rt_daemon::scenario::Scenario;
 use rt_daemon::sim::model::Model;
 use rt_daemon::sim::{SimOptions, Simulator};
 use rt_daemon::trace_csv::write_trace;
+use shm_schema::RolloutRequest;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -81,80 +83,66 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         } => {
             let model = Model::by_name_or_path(&model, Path::new("."))?;
             let options = SimOptions::for_model(&model);
-            let geometry = model.geometry();
-            let mut backend = SimBackend::new(Simulator::new(model, options, Default::default()));
-            let mut samples = Vec::new();
-            let json = match task {
-                Task::VerticalJump => {
-                    let cfg = JumpConfig {
-                        geometry,
-                        ..JumpConfig::default()
-                    };
-                    let mut policy = initial_jump_policy(cfg.thrust_duration_s);
-                    if let Some(p) = &params {
-                        policy
-                            .set_parameters(p)
-                            .map_err(|e| anyhow::anyhow!("--params: {e}"))?;
-                    }
-                    let o = jump_rollout(&mut backend, cfg, policy, 10_000, &mut samples)?;
-                    let r = o.record;
-                    format!(
-                        "{{\"task\": \"vertical-jump\", \"jump_height_m\": {}, \"touchdown_offset_m\": {}, \
-                         \"countermovement_depth_m\": {}, \"lift_off\": {}, \"t_lift_off_s\": {}, \"touchdown\": {}, \
-                         \"faults\": {}, \"ticks\": {}}}",
-                        r.jump_height_m(),
-                        r.touchdown_offset_m(),
-                        r.countermovement_depth_m(),
-                        r.lift_off,
-                        r.t_lift_off_s,
-                        r.touchdown,
-                        o.faults.0,
-                        o.ticks
-                    )
-                }
-                Task::Hop => {
-                    let cfg = HopConfig {
-                        geometry,
-                        ..HopConfig::default()
-                    };
-                    let policy = match &params {
-                        Some(p) => hop_policy(p).map_err(|e| anyhow::anyhow!("--params: {e}"))?,
-                        None => initial_hop_policy(),
-                    };
-                    let o =
-                        hop_rollout(&mut backend, cfg, policy, hops, 0.1, 60_000, &mut samples)?;
-                    if o.steps.len() < hops as usize {
-                        bail!(
-                            "only {} of {hops} hops before the time limit",
-                            o.steps.len()
-                        );
-                    }
-                    let steps = &o.steps[..hops as usize];
+            let backend = SimBackend::new(Simulator::new(model, options, Default::default()));
+            let (task, initial): (shm_schema::Task, Vec<f64>) = match task {
+                Task::VerticalJump => (shm_schema::Task::VerticalJump, INITIAL_JUMP_THETA.to_vec()),
+                Task::Hop => (shm_schema::Task::Hop, INITIAL_HOP_THETA.to_vec()),
+            };
+            let mut request = RolloutRequest::new(task, 1, params.as_deref().unwrap_or(&initial));
+            request.settings.hops = hops;
+            let r = rollout::run(backend, RobotParams::default(), &request)?;
+            let json = match &r.jump {
+                Some(j) => format!(
+                    "{{\"task\": \"{}\", \"outcome\": \"{:?}\", \"jump_height_m\": {}, \"touchdown_offset_m\": {}, \
+                     \"countermovement_depth_m\": {}, \"lift_off\": {}, \"t_lift_off_s\": {}, \"touchdown\": {}, \
+                     \"faults\": {}, \"ticks\": {}}}",
+                    task.name(),
+                    r.outcome,
+                    j.jump_height_m(),
+                    j.touchdown_offset_m(),
+                    j.countermovement_depth_m(),
+                    j.lift_off,
+                    j.t_lift_off_s,
+                    j.touchdown,
+                    r.faults.0,
+                    r.samples.len()
+                ),
+                None => {
                     let list = |f: fn(&controller_core::hop::HopStep) -> f64| {
-                        steps
+                        let v: Vec<String> = r
+                            .hop_steps
                             .iter()
+                            .take(hops as usize)
                             .map(|s| format!("{:.6}", f(s)))
-                            .collect::<Vec<_>>()
-                            .join(", ")
+                            .collect();
+                        v.join(", ")
                     };
                     format!(
-                        "{{\"task\": \"hop\", \"motor_work_j\": [{}], \"foot_clearance_m\": [{}], \
+                        "{{\"task\": \"hop\", \"outcome\": \"{:?}\", \"motor_work_j\": [{}], \"foot_clearance_m\": [{}], \
                          \"stance_time_s\": [{}], \"touchdown_x_m\": [{}], \"faults\": {}, \"ticks\": {}}}",
+                        r.outcome,
                         list(|s| s.motor_work_j),
                         list(|s| s.foot_clearance_m),
                         list(|s| s.stance_time_s),
                         list(|s| s.touchdown_x_m),
-                        o.faults.0,
-                        o.ticks
+                        r.faults.0,
+                        r.samples.len()
                     )
                 }
             };
             if let Some(out) = out {
-                write_trace(&out, &samples)
+                write_trace(&out, &r.samples)
                     .with_context(|| format!("writing {}", out.display()))?;
-                eprintln!("wrote {} ({} rows)", out.display(), samples.len());
+                eprintln!("wrote {} ({} rows)", out.display(), r.samples.len());
             }
             println!("{json}");
+            if r.outcome != shm_schema::Outcome::Completed {
+                bail!(
+                    "the rollout did not complete ({:?}, faults {:#x})",
+                    r.outcome,
+                    r.faults.0
+                );
+            }
         }
     }
     Ok(())

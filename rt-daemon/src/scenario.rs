@@ -2,7 +2,8 @@
 //!
 //! A scenario file (TOML; paths in it are relative to it) names the model, the duration, the
 //! substep, contact on/off, x locked or free, drives off or in velocity mode, an optional CSV of
-//! drive commands (`t,w_des_hip,w_des_knee`, each row held for 1 ms from its `t`), and the
+//! drive commands (`t,w_des_hip,w_des_knee`: a zero-order hold, applied on the 1 ms ticks: each
+//! row is in force from its `t` until the next row's, the last one to the end), and the
 //! initial positions (required) and velocities (optional, default 0). The output has one row
 //! every 1 ms from t = 0 with the columns of the MuJoCo reference trajectories
 //! ([`CSV_HEADER`]).

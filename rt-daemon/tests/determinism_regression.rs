@@ -26,30 +26,44 @@ fn same_inputs_give_bit_identical_trajectories() {
     }
 }
 
-#[test]
-fn noisy_twin_is_deterministic_per_seed() {
-    let model = Model::hardware_twin();
+/// Sensor readings of a dropped hardware twin over 50 ticks, for a noise seed.
+fn twin_readings(seed: u64) -> Vec<u64> {
+    let mut model = Model::hardware_twin();
+    model.sensors.seed = seed;
     let options = SimOptions::for_model(&model);
-    let mut a = Simulator::new(
-        model.clone(),
+    let mut sim = Simulator::new(
+        model,
         options,
         State {
             z: 1.0,
             ..State::default()
         },
     );
-    let mut b = a.clone();
-    for _ in 0..50 {
-        a.tick();
-        b.tick();
-        let (sa, sb) = (a.sensors(), b.sensors());
-        assert_eq!(sa.joint_rad.knee.to_bits(), sb.joint_rad.knee.to_bits());
-        assert_eq!(sa.dz_mps.to_bits(), sb.dz_mps.to_bits());
-    }
+    (0..50)
+        .flat_map(|_| {
+            sim.tick();
+            let s = sim.sensors();
+            [s.joint_rad.knee.to_bits(), s.dz_mps.to_bits()]
+        })
+        .collect()
 }
 
 #[test]
-fn energy_is_conserved_without_drives_and_contact() {
+fn noisy_twin_is_deterministic_per_seed() {
+    assert_eq!(
+        twin_readings(7),
+        twin_readings(7),
+        "the same seed must give the same noise"
+    );
+    assert_ne!(
+        twin_readings(7),
+        twin_readings(8),
+        "another seed must give other noise"
+    );
+}
+
+/// Largest |E(t) − E(0)| over the first and the second second, at substep `dt`.
+fn energy_error(dt: f64) -> (f64, f64) {
     // no stops either: "with the drives off, no contact, no damping and no stops" (model.md)
     let mut model = Model::default_model();
     model.joint_stops.stiffness_nm_per_rad = 0.0;
@@ -57,6 +71,7 @@ fn energy_is_conserved_without_drives_and_contact() {
     let options = SimOptions {
         contact: false,
         drives: false,
+        substep_s: dt,
         ..SimOptions::for_model(&model)
     };
     let start = State {
@@ -69,23 +84,38 @@ fn energy_is_conserved_without_drives_and_contact() {
     };
     let mut sim = Simulator::new(model, options, start);
     let e0 = sim.energy_j();
-    let mut first = 0.0f64;
-    let mut last = 0.0f64;
+    let (mut first, mut second) = (0.0f64, 0.0f64);
     for k in 0..2000 {
         sim.tick();
         let dev = (sim.energy_j() - e0).abs();
         if k < 1000 {
             first = first.max(dev);
         } else {
-            last = last.max(dev);
+            second = second.max(dev);
         }
     }
+    (first, second)
+}
+
+/// The tolerances are set against the leg's own energy (springs and joint motion, a few J),
+/// not the 127 J of gravity at the 2 m start height, which would hide real errors.
+#[test]
+fn energy_is_conserved_without_drives_and_contact() {
+    let (fine, _) = energy_error(1e-5);
+    let (first, second) = energy_error(2.5e-4);
+    println!("energy error: {fine:.2e} J at 1e-5 s, {first:.2e} J at the default 2.5e-4 s");
+    assert!(fine < 0.01, "energy error {fine} J at a 1e-5 s substep");
     assert!(
-        first < 2e-3 * e0,
-        "energy error {first} J of {e0} J in the first second"
+        first < 0.15,
+        "energy error {first} J at the default substep"
+    );
+    // semi-implicit Euler's error oscillates and shrinks with the substep; it must not grow
+    assert!(
+        second < 2.0 * first + 1e-9,
+        "energy drifts: {first} J → {second} J"
     );
     assert!(
-        last < 2.0 * first + 1e-9,
-        "energy drifts: {first} J → {last} J"
+        fine < first / 5.0,
+        "the error does not shrink with the substep"
     );
 }

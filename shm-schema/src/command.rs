@@ -35,20 +35,28 @@ pub struct Command {
 impl Command {
     /// A command of this build's schema.
     pub const fn new(kind: CommandKind) -> Self {
-        Self { schema_version: SCHEMA_VERSION, kind: kind as u32 }
+        Self {
+            schema_version: SCHEMA_VERSION,
+            kind: kind as u32,
+        }
     }
 
     /// Checks the version and the kind.
     pub fn validate(&self) -> Result<CommandKind, SchemaError> {
         if self.schema_version != SCHEMA_VERSION {
-            return Err(SchemaError::Version { found: self.schema_version });
+            return Err(SchemaError::Version {
+                found: self.schema_version,
+            });
         }
         match self.kind {
             1 => Ok(CommandKind::Stop),
             2 => Ok(CommandKind::EStop),
             3 => Ok(CommandKind::Reset),
             4 => Ok(CommandKind::Enable),
-            code => Err(SchemaError::UnknownCode { field: "kind", code }),
+            code => Err(SchemaError::UnknownCode {
+                field: "kind",
+                code,
+            }),
         }
     }
 }
@@ -61,8 +69,25 @@ mod tests {
 
     #[test]
     fn commands_validate() {
-        assert_eq!(Command::new(CommandKind::Reset).validate(), Ok(CommandKind::Reset));
-        assert!(Command { schema_version: 9, kind: 1 }.validate().is_err());
-        assert!(Command { schema_version: SCHEMA_VERSION, kind: 0 }.validate().is_err());
+        assert_eq!(
+            Command::new(CommandKind::Reset).validate(),
+            Ok(CommandKind::Reset)
+        );
+        assert!(
+            Command {
+                schema_version: 9,
+                kind: 1
+            }
+            .validate()
+            .is_err()
+        );
+        assert!(
+            Command {
+                schema_version: SCHEMA_VERSION,
+                kind: 0
+            }
+            .validate()
+            .is_err()
+        );
     }
 }

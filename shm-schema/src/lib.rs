@@ -11,7 +11,8 @@ mod trace;
 pub use command::{Command, CommandKind};
 pub use names::{MAX_ROBOT_NAME, MAX_SERVICE_NAME, NameError, Service, service_name};
 pub use request::{
-    MAX_PARAMS, Rejection, RejectReason, RolloutRequest, SettingsRange, Task, TaskSettings, ValidRequest,
+    MAX_PARAMS, RejectReason, Rejection, RolloutRequest, SettingsRange, Task, TaskSettings,
+    ValidRequest,
 };
 pub use status::{LoopStats, Mode, Status};
 pub use trace::{MAX_TRACE_SAMPLES, Outcome, TraceHeader, TraceSample};
@@ -46,7 +47,10 @@ impl core::fmt::Display for SchemaError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             SchemaError::Version { found } => {
-                write!(f, "schema version {found}, this build speaks {SCHEMA_VERSION}")
+                write!(
+                    f,
+                    "schema version {found}, this build speaks {SCHEMA_VERSION}"
+                )
             }
             SchemaError::UnknownCode { field, code } => write!(f, "`{field}`: unknown code {code}"),
             SchemaError::OutOfRange { field } => write!(f, "`{field}` is out of range"),

@@ -48,21 +48,35 @@ pub enum NameError {
 
 impl core::fmt::Display for NameError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        write!(f, "a robot name is 1 to {MAX_ROBOT_NAME} ASCII letters, digits, `-` or `_`")
+        write!(
+            f,
+            "a robot name is 1 to {MAX_ROBOT_NAME} ASCII letters, digits, `-` or `_`"
+        )
     }
 }
 
 /// The service name `<robot>/v<SCHEMA_VERSION>/<service>`, e.g. `leg0/v1/rollout-request`.
-pub fn service_name(robot: &str, service: Service) -> Result<heapless::String<MAX_SERVICE_NAME>, NameError> {
+pub fn service_name(
+    robot: &str,
+    service: Service,
+) -> Result<heapless::String<MAX_SERVICE_NAME>, NameError> {
     let valid = !robot.is_empty()
         && robot.len() <= MAX_ROBOT_NAME
-        && robot.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_');
+        && robot
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_');
     if !valid {
         return Err(NameError::RobotName);
     }
     let mut name = heapless::String::new();
     let mut digits = [0u8; 10];
-    for part in [robot, "/v", format_u32(SCHEMA_VERSION, &mut digits), "/", service.suffix()] {
+    for part in [
+        robot,
+        "/v",
+        format_u32(SCHEMA_VERSION, &mut digits),
+        "/",
+        service.suffix(),
+    ] {
         name.push_str(part).map_err(|_| NameError::RobotName)?;
     }
     Ok(name)
@@ -90,7 +104,10 @@ mod tests {
         let n = service_name("leg0", Service::RolloutRequest).expect("valid");
         assert_eq!(n.as_str(), "leg0/v1/rollout-request");
         assert_eq!(service_name("", Service::Status), Err(NameError::RobotName));
-        assert_eq!(service_name("leg/0", Service::Status), Err(NameError::RobotName));
+        assert_eq!(
+            service_name("leg/0", Service::Status),
+            Err(NameError::RobotName)
+        );
         let bytes = [b'a'; MAX_ROBOT_NAME];
         let long = core::str::from_utf8(&bytes).expect("ASCII");
         assert!(service_name(long, Service::RolloutRequest).is_ok());

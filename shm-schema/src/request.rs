@@ -196,7 +196,13 @@ pub struct Rejection {
     pub detail: u32,
 }
 
-const SETTING_NAMES: [&str; 5] = ["start_height_m", "thrust_duration_s", "compensation_force_n", "drop_height_m", "hops"];
+const SETTING_NAMES: [&str; 5] = [
+    "start_height_m",
+    "thrust_duration_s",
+    "compensation_force_n",
+    "drop_height_m",
+    "hops",
+];
 
 impl Rejection {
     /// The setting a [`RejectReason::SettingOutOfRange`] detail names.
@@ -210,13 +216,21 @@ impl core::fmt::Display for Rejection {
         let d = self.detail;
         match self.reason {
             RejectReason::None => write!(f, "accepted"),
-            RejectReason::SchemaVersion => write!(f, "schema version {d}, the daemon speaks {SCHEMA_VERSION}"),
+            RejectReason::SchemaVersion => {
+                write!(f, "schema version {d}, the daemon speaks {SCHEMA_VERSION}")
+            }
             RejectReason::UnknownTask => write!(f, "unknown task code {d}"),
-            RejectReason::ParameterCount => write!(f, "{d} parameters given, the task has another count"),
+            RejectReason::ParameterCount => {
+                write!(f, "{d} parameters given, the task has another count")
+            }
             RejectReason::NonFiniteParameter => write!(f, "parameter {d} is not finite"),
             RejectReason::ParameterOutOfRange => write!(f, "parameter {d} is out of range"),
-            RejectReason::SettingOutOfRange => write!(f, "setting `{}` is out of range", Self::setting_name(d)),
-            RejectReason::NotReady => write!(f, "the daemon is not ready (faulted, stopped or busy)"),
+            RejectReason::SettingOutOfRange => {
+                write!(f, "setting `{}` is out of range", Self::setting_name(d))
+            }
+            RejectReason::NotReady => {
+                write!(f, "the daemon is not ready (faulted, stopped or busy)")
+            }
         }
     }
 }
@@ -279,7 +293,9 @@ impl RolloutRequest {
                 return reject(RejectReason::NonFiniteParameter, i as u32);
             }
             let ok = match task {
-                Task::VerticalJump | Task::LongJump => p.abs() <= SettingsRange::JUMP_VELOCITY_RADPS,
+                Task::VerticalJump | Task::LongJump => {
+                    p.abs() <= SettingsRange::JUMP_VELOCITY_RADPS
+                }
                 Task::Hop if i == 0 || i == n - 1 => within(p, SettingsRange::HOP_LENGTH_M),
                 Task::Hop => within(p, SettingsRange::HOP_STIFFNESS_N_PER_M),
             };
@@ -291,17 +307,29 @@ impl RolloutRequest {
         let checks: [(bool, u32); 5] = match task {
             Task::VerticalJump | Task::LongJump => [
                 (within(s.start_height_m, SettingsRange::START_HEIGHT_M), 0),
-                (within(s.thrust_duration_s, SettingsRange::THRUST_DURATION_S), 1),
-                (within(s.compensation_force_n, SettingsRange::COMPENSATION_FORCE_N), 2),
+                (
+                    within(s.thrust_duration_s, SettingsRange::THRUST_DURATION_S),
+                    1,
+                ),
+                (
+                    within(s.compensation_force_n, SettingsRange::COMPENSATION_FORCE_N),
+                    2,
+                ),
                 (s.drop_height_m.is_finite(), 3),
                 (true, 4),
             ],
             Task::Hop => [
                 (s.start_height_m.is_finite(), 0),
                 (s.thrust_duration_s.is_finite(), 1),
-                (within(s.compensation_force_n, SettingsRange::COMPENSATION_FORCE_N), 2),
+                (
+                    within(s.compensation_force_n, SettingsRange::COMPENSATION_FORCE_N),
+                    2,
+                ),
                 (within(s.drop_height_m, SettingsRange::DROP_HEIGHT_M), 3),
-                (s.hops >= SettingsRange::HOPS.0 && s.hops <= SettingsRange::HOPS.1, 4),
+                (
+                    s.hops >= SettingsRange::HOPS.0 && s.hops <= SettingsRange::HOPS.1,
+                    4,
+                ),
             ],
         };
         if let Some(&(_, which)) = checks.iter().find(|(ok, _)| !ok) {
@@ -309,7 +337,12 @@ impl RolloutRequest {
         }
         let mut params = [0.0; MAX_PARAMS];
         params[..n].copy_from_slice(&self.params[..n]);
-        Ok(ValidRequest { task, request_id: self.request_id, params, settings: *s })
+        Ok(ValidRequest {
+            task,
+            request_id: self.request_id,
+            params,
+            settings: *s,
+        })
     }
 }
 
@@ -333,36 +366,87 @@ mod tests {
         let v = jump().validate().expect("valid");
         assert_eq!(v.task, Task::VerticalJump);
         assert_eq!(v.params(), &[1.0; 10]);
-        assert!(RolloutRequest::new(Task::Hop, 1, &[0.35, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 0.35]).validate().is_ok());
+        assert!(
+            RolloutRequest::new(
+                Task::Hop,
+                1,
+                &[0.35, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 0.35]
+            )
+            .validate()
+            .is_ok()
+        );
     }
 
     #[test]
     fn each_bad_field_is_rejected_with_its_reason() {
         let mut r = jump();
         r.schema_version = 2;
-        assert_eq!(r.validate().map(|_| ()), Err(Rejection { reason: RejectReason::SchemaVersion, detail: 2 }));
+        assert_eq!(
+            r.validate().map(|_| ()),
+            Err(Rejection {
+                reason: RejectReason::SchemaVersion,
+                detail: 2
+            })
+        );
         let mut r = jump();
         r.task = 99;
-        assert_eq!(r.validate().map(|_| ()).map_err(|e| e.reason), Err(RejectReason::UnknownTask));
+        assert_eq!(
+            r.validate().map(|_| ()).map_err(|e| e.reason),
+            Err(RejectReason::UnknownTask)
+        );
         let r = RolloutRequest::new(Task::VerticalJump, 1, &[1.0; 7]);
-        assert_eq!(r.validate().map(|_| ()).map_err(|e| e.reason), Err(RejectReason::ParameterCount));
+        assert_eq!(
+            r.validate().map(|_| ()).map_err(|e| e.reason),
+            Err(RejectReason::ParameterCount)
+        );
         for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
             let mut r = jump();
             r.params[3] = bad;
-            assert_eq!(r.validate().map(|_| ()), Err(Rejection { reason: RejectReason::NonFiniteParameter, detail: 3 }));
+            assert_eq!(
+                r.validate().map(|_| ()),
+                Err(Rejection {
+                    reason: RejectReason::NonFiniteParameter,
+                    detail: 3
+                })
+            );
         }
         let mut r = jump();
         r.params[0] = 1e6;
-        assert_eq!(r.validate().map(|_| ()).map_err(|e| e.reason), Err(RejectReason::ParameterOutOfRange));
+        assert_eq!(
+            r.validate().map(|_| ()).map_err(|e| e.reason),
+            Err(RejectReason::ParameterOutOfRange)
+        );
         let mut r = jump();
         r.settings.start_height_m = 2.0;
-        assert_eq!(r.validate().map(|_| ()), Err(Rejection { reason: RejectReason::SettingOutOfRange, detail: 0 }));
+        assert_eq!(
+            r.validate().map(|_| ()),
+            Err(Rejection {
+                reason: RejectReason::SettingOutOfRange,
+                detail: 0
+            })
+        );
         let mut r = jump();
         r.settings.thrust_duration_s = f64::NAN;
-        assert_eq!(r.validate().map(|_| ()), Err(Rejection { reason: RejectReason::SettingOutOfRange, detail: 1 }));
-        let mut r = RolloutRequest::new(Task::Hop, 1, &[0.35, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 0.35]);
+        assert_eq!(
+            r.validate().map(|_| ()),
+            Err(Rejection {
+                reason: RejectReason::SettingOutOfRange,
+                detail: 1
+            })
+        );
+        let mut r = RolloutRequest::new(
+            Task::Hop,
+            1,
+            &[0.35, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 0.35],
+        );
         r.settings.hops = 0;
-        assert_eq!(r.validate().map(|_| ()), Err(Rejection { reason: RejectReason::SettingOutOfRange, detail: 4 }));
+        assert_eq!(
+            r.validate().map(|_| ()),
+            Err(Rejection {
+                reason: RejectReason::SettingOutOfRange,
+                detail: 4
+            })
+        );
         assert_eq!(Rejection::setting_name(4), "hops");
     }
 }

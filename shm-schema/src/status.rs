@@ -90,9 +90,14 @@ impl Status {
     /// Checks the version and the mode code.
     pub fn validate(&self) -> Result<Mode, SchemaError> {
         if self.schema_version != SCHEMA_VERSION {
-            return Err(SchemaError::Version { found: self.schema_version });
+            return Err(SchemaError::Version {
+                found: self.schema_version,
+            });
         }
-        Mode::from_code(self.mode).ok_or(SchemaError::UnknownCode { field: "mode", code: self.mode })
+        Mode::from_code(self.mode).ok_or(SchemaError::UnknownCode {
+            field: "mode",
+            code: self.mode,
+        })
     }
 }
 

@@ -84,14 +84,22 @@ impl TraceHeader {
     /// Checks version, codes and counts against the slice actually received.
     pub fn validate(&self, slice_len: usize) -> Result<(Outcome, RejectReason), SchemaError> {
         if self.schema_version != SCHEMA_VERSION {
-            return Err(SchemaError::Version { found: self.schema_version });
+            return Err(SchemaError::Version {
+                found: self.schema_version,
+            });
         }
-        let outcome =
-            Outcome::from_code(self.outcome).ok_or(SchemaError::UnknownCode { field: "outcome", code: self.outcome })?;
-        let reason =
-            RejectReason::from_code(self.reason).ok_or(SchemaError::UnknownCode { field: "reason", code: self.reason })?;
+        let outcome = Outcome::from_code(self.outcome).ok_or(SchemaError::UnknownCode {
+            field: "outcome",
+            code: self.outcome,
+        })?;
+        let reason = RejectReason::from_code(self.reason).ok_or(SchemaError::UnknownCode {
+            field: "reason",
+            code: self.reason,
+        })?;
         if self.sample_count as usize != slice_len || slice_len > MAX_TRACE_SAMPLES {
-            return Err(SchemaError::OutOfRange { field: "sample_count" });
+            return Err(SchemaError::OutOfRange {
+                field: "sample_count",
+            });
         }
         if !(self.dt_s.is_finite() && self.dt_s > 0.0) {
             return Err(SchemaError::OutOfRange { field: "dt_s" });
@@ -150,7 +158,9 @@ impl TraceSample {
             self.w_des_radps,
             self.motor_power_w,
         ];
-        self.t_s.is_finite() && self.eta.is_finite() && pairs.iter().all(|p| p[0].is_finite() && p[1].is_finite())
+        self.t_s.is_finite()
+            && self.eta.is_finite()
+            && pairs.iter().all(|p| p[0].is_finite() && p[1].is_finite())
     }
 }
 

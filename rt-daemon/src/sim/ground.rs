@@ -6,10 +6,14 @@
 
 use super::model::Ground;
 
-/// The ground's state: where the foot is anchored while it sticks.
+/// The ground's state: how far the stuck contact point has been dragged from where it stuck.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct GroundContact {
-    anchor_x_m: Option<f64>,
+    /// Tangential stretch of the stick spring, m: the integral of the contact point's material
+    /// velocity since touchdown (or since the last slip reset it). Integrating the material
+    /// velocity, not differencing the foot centre's position, lets the foot roll freely and
+    /// keeps the stick spring conservative.
+    stretch_m: f64,
     /// Last normal force, N.
     pub normal_n: f64,
     /// Last tangential force, N.
@@ -19,26 +23,27 @@ pub struct GroundContact {
 }
 
 impl GroundContact {
-    /// Forces (tangential, normal) on the contact point at height `z` (ground at 0) and
-    /// horizontal position `x`, moving with material velocity (`vx`, `vz`).
-    pub fn forces(&mut self, g: &Ground, x: f64, z: f64, vx: f64, vz: f64) -> (f64, f64) {
+    /// Forces (tangential, normal) on the contact point at height `z` (ground at 0) whose
+    /// material point moves with (`vx`, `vz`), over a substep of `dt`.
+    pub fn forces(&mut self, g: &Ground, z: f64, vx: f64, vz: f64, dt: f64) -> (f64, f64) {
         let depth = -z;
         if depth <= 0.0 {
             *self = Self::default();
             return (0.0, 0.0);
         }
-        let anchor = *self.anchor_x_m.get_or_insert(x);
         let depth_rate = -vz;
         let normal =
             (g.stiffness * depth * depth.sqrt() * (1.0 + g.damping_s_per_m * depth_rate)).max(0.0);
+        self.stretch_m += vx * dt;
         let mut tangential =
-            -g.tangential_stiffness_n_per_m * (x - anchor) - g.tangential_damping_ns_per_m * vx;
+            -g.tangential_stiffness_n_per_m * self.stretch_m - g.tangential_damping_ns_per_m * vx;
         let limit = g.friction * normal;
         self.slipping = tangential.abs() > limit;
         if self.slipping {
             tangential = limit.copysign(tangential);
+            // the anchor slides along: the spring alone now carries the friction limit
             if g.tangential_stiffness_n_per_m > 0.0 {
-                self.anchor_x_m = Some(x + tangential / g.tangential_stiffness_n_per_m);
+                self.stretch_m = -tangential / g.tangential_stiffness_n_per_m;
             }
         }
         self.normal_n = normal;
@@ -55,27 +60,33 @@ mod tests {
     #[test]
     fn sticks_below_traction_and_slips_beyond() {
         let g = Model::default_model().ground;
+        let dt = 1e-3;
         let mut c = GroundContact::default();
-        // touchdown at x = 0, 1 mm deep
-        let (ft, fn_) = c.forces(&g, 0.0, -1e-3, 0.0, 0.0);
+        // touchdown, 1 mm deep, at rest
+        let (ft, fn_) = c.forces(&g, -1e-3, 0.0, 0.0, dt);
         assert_eq!(ft, 0.0);
         assert!(fn_ > 0.0);
-        // 0.5 mm sideways: the anchor spring holds
-        let (ft, fn_) = c.forces(&g, 5e-4, -1e-3, 0.0, 0.0);
+        // dragged 0.5 mm (0.5 m/s for 1 ms): the stick spring holds, below the limit
+        let (ft, fn_) = c.forces(&g, -1e-3, 0.5, 0.0, dt);
         assert!(!c.slipping);
-        assert!(
-            (ft + g.tangential_stiffness_n_per_m * 5e-4).abs() < 1e-9,
-            "{ft}"
-        );
+        let expected = -g.tangential_stiffness_n_per_m * 5e-4 - g.tangential_damping_ns_per_m * 0.5;
+        assert!((ft - expected).abs() < 1e-9, "{ft} vs {expected}");
         assert!(ft.abs() < g.friction * fn_);
-        // 5 cm sideways: far beyond μ·F_n, so it slips and the force is capped
-        let (ft, fn_) = c.forces(&g, 0.05, -1e-3, 0.0, 0.0);
+        // dragged 5 cm more: far beyond μ·F_n, so it slips and the force is capped
+        let (ft, fn_) = c.forces(&g, -1e-3, 50.0, 0.0, dt);
         assert!(c.slipping);
         assert!((ft.abs() - g.friction * fn_).abs() < 1e-9 && ft < 0.0);
-        // the anchor was dragged: back at 5 cm, it is a small spring again, not a huge one
-        let (ft, _) = c.forces(&g, 0.05, -1e-3, 0.0, 0.0);
-        assert!(ft.abs() <= g.friction * fn_ + 1e-9);
-        // lift-off forgets the anchor
-        assert_eq!(c.forces(&g, 0.05, 1e-3, 0.0, 0.0), (0.0, 0.0));
+        // at rest again the anchor has slid along: the spring holds at the limit, it does not
+        // spring back with the whole 5 cm
+        let (ft, fn_) = c.forces(&g, -1e-3, 0.0, 0.0, dt);
+        assert!(!c.slipping, "at rest right after a slip it sticks again");
+        assert!((ft.abs() - g.friction * fn_).abs() < 1e-6, "{ft}");
+        // moving back a little relaxes it below the limit
+        let (ft, fn_) = c.forces(&g, -1e-3, -0.5, 0.0, dt);
+        assert!(!c.slipping && ft.abs() < g.friction * fn_);
+        // lift-off forgets the stretch
+        assert_eq!(c.forces(&g, 1e-3, 0.0, 0.0, dt), (0.0, 0.0));
+        let (ft, _) = c.forces(&g, -1e-3, 0.0, 0.0, dt);
+        assert_eq!(ft, 0.0);
     }
 }

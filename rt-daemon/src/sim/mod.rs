@@ -280,16 +280,14 @@ impl Simulator {
         // ground contact at the lowest point of the foot; its material velocity includes the
         // shank's rotation (the foot rolls)
         if self.options.contact {
-            let (fx, fz) = self.inertia.foot_centre(&t);
+            let (_, fz) = self.inertia.foot_centre(&t);
             let j = self.inertia.foot_jacobian(&t);
             let r = m.foot.radius_m;
             let (jxh, jxk) = (j[0] + r, j[1] + r);
             let (jzh, jzk) = (j[2], j[3]);
             let vx = s.dx + jxh * s.joint_vel.hip + jxk * s.joint_vel.knee;
             let vz = s.dz + jzh * s.joint_vel.hip + jzk * s.joint_vel.knee;
-            let (ft, fn_) = self
-                .ground
-                .forces(&m.ground, s.x + fx, s.z + fz - r, vx, vz);
+            let (ft, fn_) = self.ground.forces(&m.ground, s.z + fz - r, vx, vz, dt);
             q_force[0] += ft;
             q_force[1] += fn_;
             q_force[2] += jxh * ft + jzh * fn_;

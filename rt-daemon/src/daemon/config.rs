@@ -1,0 +1,271 @@
+//! The daemon's configuration file (TOML, strict: unknown fields are refused, every value is
+//! checked before the loop starts). Every field has a default, so an empty file is valid.
+//!
+//! ```toml
+//! robot = "leg0"             # service names start with it
+//! [rt]
+//! priority = 80              # SCHED_FIFO priority of the RT thread (1–99)
+//! cpu = 1                    # pin the RT thread to this CPU (omit: no pinning)
+//! lock_memory = true         # mlockall before the loop
+//! [rollout]
+//! max_duration_s = 30.0      # a rollout is cut (Aborted) after this long
+//! [status]
+//! period_ms = 100            # status publishing period
+//! [robot_params]             # what the controllers know of the robot (nominal values)
+//! thigh_m = 0.25
+//! shank_m = 0.25
+//! foot_radius_m = 0.02
+//! mass_kg = 6.5
+//! gravity_mps2 = 9.81
+//! hip_spring_nm_per_rad = 70.0
+//! knee_spring_nm_per_rad = 70.0
+//! ```
+
+use super::executor::RobotParams;
+use controller_core::Joints;
+use controller_core::kinematics::LegGeometry;
+use serde::Deserialize;
+use std::path::Path;
+
+/// Why a configuration is refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file cannot be read.
+    #[error("{path}: cannot read the config file: {source}")]
+    Read {
+        /// The file.
+        path: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// Malformed TOML, or an unknown or mistyped field.
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file.
+        path: String,
+        /// The parser's message.
+        message: String,
+    },
+    /// A value is out of range.
+    #[error("{path}: field `{field}`: {problem}")]
+    Invalid {
+        /// The file.
+        path: String,
+        /// The field.
+        field: &'static str,
+        /// What is wrong.
+        problem: String,
+    },
+}
+
+/// The RT thread's settings.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RtConfig {
+    /// SCHED_FIFO priority, 1–99.
+    pub priority: i32,
+    /// CPU to pin the RT thread to.
+    pub cpu: Option<usize>,
+    /// mlockall before the loop.
+    pub lock_memory: bool,
+}
+
+impl Default for RtConfig {
+    fn default() -> Self {
+        Self {
+            priority: 80,
+            cpu: None,
+            lock_memory: true,
+        }
+    }
+}
+
+/// Rollout limits.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RolloutConfig {
+    /// Longest rollout, s.
+    pub max_duration_s: f64,
+}
+
+impl Default for RolloutConfig {
+    fn default() -> Self {
+        Self {
+            max_duration_s: 30.0,
+        }
+    }
+}
+
+/// Status publishing.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StatusConfig {
+    /// Period, ms.
+    pub period_ms: u64,
+}
+
+impl Default for StatusConfig {
+    fn default() -> Self {
+        Self { period_ms: 100 }
+    }
+}
+
+/// The robot as the controllers know it.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobotParamsConfig {
+    /// Thigh length, m.
+    pub thigh_m: f64,
+    /// Shank length, m.
+    pub shank_m: f64,
+    /// Foot radius, m.
+    pub foot_radius_m: f64,
+    /// Moving mass, kg.
+    pub mass_kg: f64,
+    /// Gravity, m/s².
+    pub gravity_mps2: f64,
+    /// Hip spring, Nm/rad.
+    pub hip_spring_nm_per_rad: f64,
+    /// Knee spring, Nm/rad.
+    pub knee_spring_nm_per_rad: f64,
+}
+
+impl Default for RobotParamsConfig {
+    fn default() -> Self {
+        let r = RobotParams::default();
+        Self {
+            thigh_m: r.geometry.l1_m,
+            shank_m: r.geometry.l2_m,
+            foot_radius_m: r.geometry.r_foot_m,
+            mass_kg: r.mass_kg,
+            gravity_mps2: r.gravity_mps2,
+            hip_spring_nm_per_rad: r.spring_nm_per_rad.hip,
+            knee_spring_nm_per_rad: r.spring_nm_per_rad.knee,
+        }
+    }
+}
+
+/// The daemon's configuration.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DaemonConfig {
+    /// Robot name (the first part of every service name).
+    pub robot: String,
+    /// RT thread.
+    pub rt: RtConfig,
+    /// Rollouts.
+    pub rollout: RolloutConfig,
+    /// Status.
+    pub status: StatusConfig,
+    /// Robot parameters for the controllers.
+    pub robot_params: RobotParamsConfig,
+}
+
+impl Default for DaemonConfig {
+    fn default() -> Self {
+        Self {
+            robot: "leg0".into(),
+            rt: RtConfig::default(),
+            rollout: RolloutConfig::default(),
+            status: StatusConfig::default(),
+            robot_params: RobotParamsConfig::default(),
+        }
+    }
+}
+
+impl DaemonConfig {
+    /// Reads and validates a config file.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: p.clone(),
+            source,
+        })?;
+        let c: DaemonConfig = toml::from_str(&text).map_err(|e| ConfigError::Parse {
+            path: p.clone(),
+            message: e.to_string(),
+        })?;
+        c.validate(&p)?;
+        Ok(c)
+    }
+
+    /// Checks every value; `path` names the source in messages.
+    pub fn validate(&self, path: &str) -> Result<(), ConfigError> {
+        let bad = |field, problem: String| {
+            Err(ConfigError::Invalid {
+                path: path.into(),
+                field,
+                problem,
+            })
+        };
+        if shm_schema::service_name(&self.robot, shm_schema::Service::Status).is_err() {
+            return bad(
+                "robot",
+                format!("`{}`: {}", self.robot, shm_schema::NameError::RobotName),
+            );
+        }
+        if !(1..=99).contains(&self.rt.priority) {
+            return bad(
+                "rt.priority",
+                format!("must be 1–99, got {}", self.rt.priority),
+            );
+        }
+        let d = self.rollout.max_duration_s;
+        if !(d.is_finite() && d > 0.0 && d <= shm_schema::MAX_TRACE_SAMPLES as f64 * 1e-3) {
+            return bad(
+                "rollout.max_duration_s",
+                format!(
+                    "must be in (0, {}] s, got {d}",
+                    shm_schema::MAX_TRACE_SAMPLES as f64 * 1e-3
+                ),
+            );
+        }
+        if self.status.period_ms == 0 || self.status.period_ms > 10_000 {
+            return bad(
+                "status.period_ms",
+                format!("must be 1–10000, got {}", self.status.period_ms),
+            );
+        }
+        let r = &self.robot_params;
+        for (field, v) in [
+            ("robot_params.thigh_m", r.thigh_m),
+            ("robot_params.shank_m", r.shank_m),
+            ("robot_params.mass_kg", r.mass_kg),
+            ("robot_params.gravity_mps2", r.gravity_mps2),
+            (
+                "robot_params.hip_spring_nm_per_rad",
+                r.hip_spring_nm_per_rad,
+            ),
+            (
+                "robot_params.knee_spring_nm_per_rad",
+                r.knee_spring_nm_per_rad,
+            ),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(field, format!("must be positive and finite, got {v}"));
+            }
+        }
+        if !(r.foot_radius_m.is_finite() && r.foot_radius_m >= 0.0) {
+            return bad(
+                "robot_params.foot_radius_m",
+                format!("must be a non-negative number, got {}", r.foot_radius_m),
+            );
+        }
+        Ok(())
+    }
+
+    /// The controllers' view of the robot.
+    pub fn robot_params(&self) -> RobotParams {
+        let r = &self.robot_params;
+        RobotParams {
+            geometry: LegGeometry {
+                l1_m: r.thigh_m,
+                l2_m: r.shank_m,
+                r_foot_m: r.foot_radius_m,
+            },
+            mass_kg: r.mass_kg,
+            gravity_mps2: r.gravity_mps2,
+            spring_nm_per_rad: Joints::new(r.hip_spring_nm_per_rad, r.knee_spring_nm_per_rad),
+        }
+    }
+}

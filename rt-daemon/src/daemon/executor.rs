@@ -1,0 +1,356 @@
+//! One rollout, tick by tick, on any backend: the part of the RT loop that knows about tasks.
+//! Per tick: read the sensors, step the task's controller from controller-core, write the
+//! command, record a [`TraceSample`] into a preallocated buffer, advance. Nothing here
+//! allocates: the controllers are plain values, the buffer is the caller's.
+//!
+//! The offline tools ([`crate::rollout`]) drive the same executor to completion, so the daemon
+//! and the tests run one implementation.
+
+use crate::backend::{Backend, StartPose};
+use controller_core::hop::{HopConfig, HopController, HopPhase, HopStep, MAX_STEPS, hop_policy};
+use controller_core::jump::{
+    JumpConfig, JumpController, JumpPhase, JumpRecord, initial_jump_policy,
+};
+use controller_core::kinematics::LegGeometry;
+use controller_core::safety::Faults;
+use controller_core::{Command, Joints, Sensors};
+use shm_schema::{Outcome, Task, TraceSample, ValidRequest};
+
+/// The control tick, s.
+pub const DT_S: f64 = 1e-3;
+
+/// What the controllers know of the robot (nominal values: on the hardware twin they differ
+/// from the truth on purpose).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotParams {
+    /// Segment lengths and foot radius.
+    pub geometry: LegGeometry,
+    /// Moving mass, kg.
+    pub mass_kg: f64,
+    /// Gravity, m/s².
+    pub gravity_mps2: f64,
+    /// Hip and knee spring stiffness, Nm/rad.
+    pub spring_nm_per_rad: Joints,
+}
+
+impl Default for RobotParams {
+    /// The default model's nominal values.
+    fn default() -> Self {
+        Self {
+            geometry: LegGeometry::default(),
+            mass_kg: 6.5,
+            gravity_mps2: 9.81,
+            spring_nm_per_rad: Joints::new(70.0, 70.0),
+        }
+    }
+}
+
+/// Phase codes in the trace.
+pub mod phase {
+    use super::*;
+
+    /// Code of a jump phase (0 prepare, 1 thrust, 2 flight, 3 stopping, 4 done).
+    pub fn jump(p: JumpPhase) -> u32 {
+        match p {
+            JumpPhase::Prepare => 0,
+            JumpPhase::Thrust => 1,
+            JumpPhase::Flight => 2,
+            JumpPhase::Stopping => 3,
+            JumpPhase::Done => 4,
+        }
+    }
+
+    /// Code of a hopping phase (5 flight, 6 stance).
+    pub fn hop(p: HopPhase) -> u32 {
+        match p {
+            HopPhase::Flight => 5,
+            HopPhase::Stance => 6,
+        }
+    }
+
+    /// Thrust.
+    pub const THRUST: u32 = 1;
+    /// Jump flight.
+    pub const FLIGHT: u32 = 2;
+    /// Hopping stance.
+    pub const STANCE: u32 = 6;
+}
+
+#[allow(clippy::large_enum_variant)] // both are a few kB, held inline so that a start allocates nothing
+enum Controller {
+    Jump(JumpController),
+    Hop(HopController, u32),
+}
+
+/// A rollout in progress.
+struct Job {
+    task: Task,
+    request_id: u64,
+    controller: Controller,
+    tick: usize,
+    max_ticks: usize,
+}
+
+/// Why a rollout cannot start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum StartError {
+    /// The controller refused the policy or settings.
+    #[error("the controller refused the policy or the settings")]
+    Controller,
+    /// The backend could not get to the start pose.
+    #[error("the backend cannot reach the start pose")]
+    Backend,
+}
+
+/// What a tick did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TickOutcome {
+    /// The rollout goes on.
+    Running,
+    /// The rollout ended (the last sample is written).
+    Finished {
+        /// How.
+        outcome: Outcome,
+        /// Faults the controller latched.
+        faults: Faults,
+        /// Samples written.
+        samples: usize,
+    },
+}
+
+/// Runs rollouts on a backend.
+pub struct Executor<B: Backend> {
+    /// The backend.
+    pub backend: B,
+    robot: RobotParams,
+    job: Option<Job>,
+    /// Longest rollout, ticks.
+    pub max_ticks: usize,
+    last_jump: Option<JumpRecord>,
+    last_hop_steps: heapless::Vec<HopStep, MAX_STEPS>,
+}
+
+impl<B: Backend> Executor<B> {
+    /// An executor; rollouts are cut at `max_ticks`.
+    pub fn new(backend: B, robot: RobotParams, max_ticks: usize) -> Self {
+        Self {
+            backend,
+            robot,
+            job: None,
+            max_ticks,
+            last_jump: None,
+            last_hop_steps: heapless::Vec::new(),
+        }
+    }
+
+    /// What the jump controller recorded in the last finished jump rollout.
+    pub fn last_jump_record(&self) -> Option<&JumpRecord> {
+        self.last_jump.as_ref()
+    }
+
+    /// The hopping controller's step records of the last finished hopping rollout.
+    pub fn last_hop_steps(&self) -> &[HopStep] {
+        &self.last_hop_steps
+    }
+
+    /// The robot parameters the controllers use.
+    pub fn robot(&self) -> &RobotParams {
+        &self.robot
+    }
+
+    /// A rollout is in progress.
+    pub fn is_running(&self) -> bool {
+        self.job.is_some()
+    }
+
+    /// The running request, if any.
+    pub fn current_request(&self) -> Option<u64> {
+        self.job.as_ref().map(|j| j.request_id)
+    }
+
+    /// Builds the task's controller and gets the backend to the start pose (no allocation:
+    /// the controllers are plain values).
+    pub fn start(&mut self, req: &ValidRequest) -> Result<(), StartError> {
+        let r = self.robot;
+        let s = req.settings;
+        let (controller, pose) = match req.task {
+            Task::VerticalJump | Task::LongJump => {
+                let cfg = JumpConfig {
+                    geometry: r.geometry,
+                    thrust_duration_s: s.thrust_duration_s,
+                    start_height_m: s.start_height_m,
+                    weight_n: r.mass_kg * r.gravity_mps2 - s.compensation_force_n,
+                    ..JumpConfig::default()
+                };
+                let mut policy = initial_jump_policy(cfg.thrust_duration_s);
+                policy
+                    .set_parameters(req.params())
+                    .map_err(|_| StartError::Controller)?;
+                let c = JumpController::new(cfg, policy).map_err(|_| StartError::Controller)?;
+                let pose = StartPose::Standing {
+                    height_m: cfg.start_height_m,
+                    leg_angle_rad: cfg.start_leg_angle_rad,
+                };
+                (Controller::Jump(c), pose)
+            }
+            Task::Hop => {
+                let cfg = HopConfig {
+                    geometry: r.geometry,
+                    mass_kg: r.mass_kg,
+                    gravity_mps2: r.gravity_mps2,
+                    compensation_force_n: s.compensation_force_n,
+                    gravity_compensation_n: r.mass_kg * r.gravity_mps2 - s.compensation_force_n,
+                    ..HopConfig::default()
+                };
+                let policy = hop_policy(req.params()).map_err(|_| StartError::Controller)?;
+                let c = HopController::new(cfg, policy).map_err(|_| StartError::Controller)?;
+                let pose = StartPose::Hanging {
+                    leg_length_m: c.touchdown_leg_length_m(),
+                    drop_m: s.drop_height_m,
+                };
+                (Controller::Hop(c, s.hops), pose)
+            }
+        };
+        self.backend
+            .prepare(&pose, s.compensation_force_n)
+            .map_err(|_| StartError::Backend)?;
+        self.job = Some(Job {
+            task: req.task,
+            request_id: req.request_id,
+            controller,
+            tick: 0,
+            max_ticks: self.max_ticks,
+        });
+        Ok(())
+    }
+
+    /// Ends the running rollout now (a stop command); returns the samples written.
+    pub fn abort(&mut self) -> Option<usize> {
+        self.job.take().map(|j| j.tick)
+    }
+
+    /// The task of the running rollout.
+    pub fn task(&self) -> Option<Task> {
+        self.job.as_ref().map(|j| j.task)
+    }
+
+    /// One tick with no rollout: the safe command (motors hold).
+    pub fn hold(&mut self) -> Result<(), B::Error> {
+        self.backend.read()?;
+        self.backend.write(&Command::SAFE)?;
+        self.backend.advance()
+    }
+
+    /// One tick of the running rollout, its sample written to `samples[tick]`. Without a
+    /// rollout it holds (and reports `Running` with nothing written: check
+    /// [`Executor::is_running`]).
+    pub fn tick(&mut self, samples: &mut [TraceSample]) -> Result<TickOutcome, B::Error> {
+        let Some(job) = self.job.as_mut() else {
+            self.hold()?;
+            return Ok(TickOutcome::Running);
+        };
+        let s = self.backend.read()?;
+        let (cmd, code, contact, eta, faults, done) = match &mut job.controller {
+            Controller::Jump(c) => {
+                let cmd = c.step(&s, DT_S);
+                (
+                    cmd,
+                    phase::jump(c.phase()),
+                    c.in_contact(),
+                    0.0,
+                    c.faults(),
+                    c.phase() == JumpPhase::Done,
+                )
+            }
+            Controller::Hop(c, hops) => {
+                let cmd = c.step(&s, DT_S);
+                (
+                    cmd,
+                    phase::hop(c.phase()),
+                    c.in_contact(),
+                    c.eta(),
+                    c.faults(),
+                    c.steps_total() > *hops,
+                )
+            }
+        };
+        let i = job.tick;
+        if let Some(slot) = samples.get_mut(i) {
+            *slot = sample(&self.robot, &s, cmd, i as f64 * DT_S, code, contact, eta);
+        }
+        job.tick += 1;
+        let full = job.tick >= samples.len() || job.tick >= job.max_ticks;
+        let end = if faults.any() {
+            Some(Outcome::Aborted)
+        } else if done {
+            Some(Outcome::Completed)
+        } else if full {
+            Some(Outcome::Aborted)
+        } else {
+            None
+        };
+        self.backend.write(&cmd)?;
+        self.backend.advance()?;
+        Ok(match end {
+            None => TickOutcome::Running,
+            Some(outcome) => {
+                let samples = job.tick.min(samples.len());
+                match &job.controller {
+                    Controller::Jump(c) => {
+                        self.last_jump = Some(*c.record());
+                        self.last_hop_steps.clear();
+                    }
+                    Controller::Hop(c, _) => {
+                        self.last_jump = None;
+                        self.last_hop_steps.clear();
+                        for st in c.steps() {
+                            let _fits = self.last_hop_steps.push(*st);
+                        }
+                    }
+                }
+                self.job = None;
+                TickOutcome::Finished {
+                    outcome,
+                    faults,
+                    samples,
+                }
+            }
+        })
+    }
+}
+
+/// A trace sample from what the controller saw and did.
+pub fn sample(
+    r: &RobotParams,
+    s: &Sensors,
+    cmd: Command,
+    t_s: f64,
+    phase: u32,
+    contact: bool,
+    eta: f64,
+) -> TraceSample {
+    let foot = r.geometry.foot_contact(s.joint_rad);
+    let d = s.deflection_rad();
+    let torque = [
+        r.spring_nm_per_rad.hip * d.hip,
+        r.spring_nm_per_rad.knee * d.knee,
+    ];
+    TraceSample {
+        t_s,
+        phase,
+        contact: u32::from(contact),
+        base_m: [s.x_m, s.z_m],
+        foot_m: [s.x_m + foot.x, s.z_m + foot.y],
+        joint_rad: [s.joint_rad.hip, s.joint_rad.knee],
+        joint_vel_radps: [s.joint_vel_radps.hip, s.joint_vel_radps.knee],
+        motor_rad: [s.motor_rad.hip, s.motor_rad.knee],
+        motor_vel_radps: [s.motor_vel_radps.hip, s.motor_vel_radps.knee],
+        spring_torque_nm: torque,
+        w_des_radps: [cmd.w_des_radps.hip, cmd.w_des_radps.knee],
+        motor_power_w: [
+            s.motor_vel_radps.hip * torque[0],
+            s.motor_vel_radps.knee * torque[1],
+        ],
+        eta,
+    }
+}

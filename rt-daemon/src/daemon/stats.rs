@@ -1,0 +1,128 @@
+//! Per-cycle loop statistics, recorded by the RT thread with relaxed atomic adds into a
+//! preallocated histogram (no lock, no allocation, no syscall) and summarised by whoever reads
+//! them (the I/O thread for the status message, `rt-daemon latency` for its report).
+
+use shm_schema::LoopStats;
+use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
+
+/// Histogram resolution: 1 µs buckets up to this many µs; slower cycles land in the last one
+/// (their exact value still reaches `max`).
+pub const BUCKETS_US: usize = 10_000;
+
+/// The shared statistics.
+pub struct SharedStats {
+    cycles: AtomicU64,
+    overruns: AtomicU64,
+    latency_sum_ns: AtomicU64,
+    latency_min_ns: AtomicU64,
+    latency_max_ns: AtomicU64,
+    latency_samples: AtomicU64,
+    compute_max_ns: AtomicU64,
+    histogram: Box<[AtomicU32]>,
+}
+
+impl Default for SharedStats {
+    fn default() -> Self {
+        Self {
+            cycles: AtomicU64::new(0),
+            overruns: AtomicU64::new(0),
+            latency_sum_ns: AtomicU64::new(0),
+            latency_min_ns: AtomicU64::new(u64::MAX),
+            latency_max_ns: AtomicU64::new(0),
+            latency_samples: AtomicU64::new(0),
+            compute_max_ns: AtomicU64::new(0),
+            histogram: (0..BUCKETS_US).map(|_| AtomicU32::new(0)).collect(),
+        }
+    }
+}
+
+impl SharedStats {
+    /// RT side: one cycle's wake-up latency (realtime clock only).
+    pub fn record_latency(&self, ns: u64) {
+        self.latency_sum_ns.fetch_add(ns, Ordering::Relaxed);
+        self.latency_samples.fetch_add(1, Ordering::Relaxed);
+        self.latency_min_ns.fetch_min(ns, Ordering::Relaxed);
+        self.latency_max_ns.fetch_max(ns, Ordering::Relaxed);
+        let b = ((ns / 1000) as usize).min(BUCKETS_US - 1);
+        self.histogram[b].fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// RT side: one cycle done, with its compute time.
+    pub fn record_cycle(&self, compute_ns: u64) {
+        self.cycles.fetch_add(1, Ordering::Relaxed);
+        self.compute_max_ns.fetch_max(compute_ns, Ordering::Relaxed);
+    }
+
+    /// RT side: `n` deadlines missed.
+    pub fn record_overruns(&self, n: u64) {
+        self.overruns.fetch_add(n, Ordering::Relaxed);
+    }
+
+    /// Cycles so far (the heartbeat).
+    pub fn cycles(&self) -> u64 {
+        self.cycles.load(Ordering::Relaxed)
+    }
+
+    /// The summary, with percentiles from the histogram (to its 1 µs resolution).
+    pub fn summary(&self) -> LoopStats {
+        let n = self.latency_samples.load(Ordering::Relaxed);
+        let us = |ns: u64| ns as f64 / 1e3;
+        let (min, avg, max) = if n == 0 {
+            (0.0, 0.0, 0.0)
+        } else {
+            (
+                us(self.latency_min_ns.load(Ordering::Relaxed)),
+                us(self.latency_sum_ns.load(Ordering::Relaxed)) / n as f64,
+                us(self.latency_max_ns.load(Ordering::Relaxed)),
+            )
+        };
+        LoopStats {
+            cycles: self.cycles(),
+            overruns: self.overruns.load(Ordering::Relaxed),
+            latency_min_us: min,
+            latency_avg_us: avg,
+            latency_p99_us: self.percentile(n, 0.99).min(max),
+            latency_p999_us: self.percentile(n, 0.999).min(max),
+            latency_max_us: max,
+            compute_max_us: us(self.compute_max_ns.load(Ordering::Relaxed)),
+        }
+    }
+
+    /// The upper edge of the bucket holding the q-quantile, µs.
+    fn percentile(&self, n: u64, q: f64) -> f64 {
+        if n == 0 {
+            return 0.0;
+        }
+        let rank = ((n as f64) * q).ceil() as u64;
+        let mut seen = 0u64;
+        for (i, b) in self.histogram.iter().enumerate() {
+            seen += u64::from(b.load(Ordering::Relaxed));
+            if seen >= rank {
+                return (i + 1) as f64;
+            }
+        }
+        BUCKETS_US as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_from_the_histogram() {
+        let s = SharedStats::default();
+        for i in 0..1000u64 {
+            s.record_latency(i * 100); // 0 … 99.9 µs
+        }
+        let sum = s.summary();
+        assert_eq!(sum.latency_min_us, 0.0);
+        assert!((sum.latency_max_us - 99.9).abs() < 1e-9);
+        assert!((sum.latency_avg_us - 49.95).abs() < 1e-9);
+        assert!(
+            (sum.latency_p99_us - 99.0).abs() <= 1.0,
+            "{}",
+            sum.latency_p99_us
+        );
+    }
+}
