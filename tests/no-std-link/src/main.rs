@@ -18,6 +18,21 @@ unsafe extern "C" {}
 #[unsafe(no_mangle)]
 pub extern "C" fn rust_eh_personality() {}
 
+/// shm-schema's iceoryx2 trait crate declares `extern crate alloc`, so a binary needs an
+/// allocator to link; nothing here allocates, and this one would refuse if anything tried.
+struct NoAlloc;
+
+// SAFETY: returning null is the documented way to report allocation failure.
+unsafe impl core::alloc::GlobalAlloc for NoAlloc {
+    unsafe fn alloc(&self, _: core::alloc::Layout) -> *mut u8 {
+        core::ptr::null_mut()
+    }
+    unsafe fn dealloc(&self, _: *mut u8, _: core::alloc::Layout) {}
+}
+
+#[global_allocator]
+static ALLOCATOR: NoAlloc = NoAlloc;
+
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo) -> ! {
     loop {}
