@@ -2,6 +2,8 @@
 //!
 //! - `simulate` runs a scripted scenario on the in-process simulator and writes its trajectory
 //!   (the columns of the MuJoCo reference trajectories);
+//! - `run` is the daemon: the 1 kHz loop serving rollouts over iceoryx2;
+//! - `latency` measures the loop's wake-up latency;
 //! - `rollout` runs one rollout of a controller (the jump from rest or periodic hopping) in
 //!   closed loop on the simulator, writes its trace and prints what the controller measured.
 
@@ -10,7 +12,9 @@ use clap::{Parser, Subcommand, ValueEnum};
 use controller_core::hop::INITIAL_HOP_THETA;
 use controller_core::jump::INITIAL_JUMP_THETA;
 use rt_daemon::backend::SimBackend;
+use rt_daemon::daemon::config::DaemonConfig;
 use rt_daemon::daemon::executor::RobotParams;
+use rt_daemon::daemon::rt::Clock;
 use rt_daemon::rollout;
 use rt_daemon::scenario::Scenario;
 use rt_daemon::sim::model::Model;
@@ -35,8 +39,53 @@ enum Task {
     Hop,
 }
 
+#[derive(Clone, Copy, ValueEnum)]
+enum BackendKind {
+    /// The in-process simulator.
+    Sim,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ClockKind {
+    /// Absolute 1 ms deadlines, as on the robot.
+    Realtime,
+    /// As fast as possible, simulated time (simulation only).
+    Freerun,
+}
+
 #[derive(Subcommand)]
 enum Cmd {
+    /// Run the daemon: the 1 kHz loop serving rollouts over iceoryx2 until SIGINT/SIGTERM.
+    Run {
+        /// The robot backend.
+        #[arg(long, value_enum, default_value = "sim")]
+        backend: BackendKind,
+        /// How the loop keeps time.
+        #[arg(long, value_enum, default_value = "realtime")]
+        clock: ClockKind,
+        /// Simulator model: `default`, `hardware-twin`, or a model file.
+        #[arg(long, default_value = "default")]
+        model: String,
+        /// Daemon configuration file (TOML).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Robot name (overrides the config file's); service names start with it.
+        #[arg(long)]
+        robot: Option<String>,
+    },
+    /// Measure the RT loop's wake-up latency on the simulated robot (realtime clock, jump
+    /// rollouts back to back, no IPC).
+    Latency {
+        /// How long to run, s.
+        #[arg(long, default_value_t = 5.0)]
+        duration_s: f64,
+        /// Daemon configuration file (TOML; its [rt] section applies).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Print one JSON line.
+        #[arg(long)]
+        json: bool,
+    },
     /// Run a scripted scenario on the simulator and write its trajectory (one row per 1 ms).
     Simulate {
         /// The scenario file (TOML; paths in it are relative to it).
@@ -66,8 +115,86 @@ enum Cmd {
     },
 }
 
+#[global_allocator]
+static ALLOCATOR: rt_daemon::alloc_count::CountingAlloc = rt_daemon::alloc_count::CountingAlloc;
+
+fn load_config(path: Option<&Path>, robot: Option<String>) -> anyhow::Result<DaemonConfig> {
+    let mut config = match path {
+        Some(p) => DaemonConfig::load(p)?,
+        None => DaemonConfig::default(),
+    };
+    if let Some(r) = robot {
+        config.robot = r;
+        config.validate("--robot")?;
+    }
+    Ok(config)
+}
+
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Cmd::Run {
+            backend: BackendKind::Sim,
+            clock,
+            model,
+            config,
+            robot,
+        } => {
+            let config = load_config(config.as_deref(), robot)?;
+            let model = Model::by_name_or_path(&model, Path::new("."))?;
+            let clock = match clock {
+                ClockKind::Realtime => Clock::Realtime,
+                ClockKind::Freerun => Clock::Freerun,
+            };
+            rt_daemon::daemon::run_sim(model, config, clock)?;
+        }
+        Cmd::Latency {
+            duration_s,
+            config,
+            json,
+        } => {
+            if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= 3600.0) {
+                bail!("--duration-s must be in (0, 3600], got {duration_s}");
+            }
+            let config = load_config(config.as_deref(), None)?;
+            let r = rt_daemon::daemon::latency(Model::default_model(), &config, duration_s)?;
+            for w in &r.warnings {
+                eprintln!("rt-daemon: {w}");
+            }
+            let s = r.stats;
+            if json {
+                println!(
+                    "{{\"cycles\": {}, \"min_us\": {:.3}, \"avg_us\": {:.3}, \"p99_us\": {:.3}, \"p999_us\": {:.3}, \
+                     \"max_us\": {:.3}, \"overruns\": {}, \"allocations_in_loop\": {}, \"minor_faults_in_loop\": {}, \
+                     \"compute_max_us\": {:.3}, \"sched_fifo\": {}}}",
+                    r.cycles,
+                    s.latency_min_us,
+                    s.latency_avg_us,
+                    s.latency_p99_us,
+                    s.latency_p999_us,
+                    s.latency_max_us,
+                    s.overruns,
+                    r.allocations_in_loop,
+                    r.minor_faults_in_loop,
+                    s.compute_max_us,
+                    r.fifo
+                );
+            } else {
+                println!(
+                    "{} cycles: wake-up latency min {:.1} µs, avg {:.1} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.1} µs; \
+                     {} overruns; {} allocations and {} minor faults in the loop; SCHED_FIFO {}",
+                    r.cycles,
+                    s.latency_min_us,
+                    s.latency_avg_us,
+                    s.latency_p99_us,
+                    s.latency_p999_us,
+                    s.latency_max_us,
+                    s.overruns,
+                    r.allocations_in_loop,
+                    r.minor_faults_in_loop,
+                    if r.fifo { "on" } else { "off" }
+                );
+            }
+        }
         Cmd::Simulate { scenario, out } => {
             let s = Scenario::load(&scenario)?;
             s.run_to_file(&out)

@@ -2,7 +2,12 @@
 #![no_std]
 #![warn(missing_docs)]
 
+#[cfg(feature = "ipc")]
+extern crate std;
+
 mod command;
+#[cfg(feature = "ipc")]
+pub mod ipc;
 mod names;
 mod request;
 mod status;

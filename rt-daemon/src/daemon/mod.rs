@@ -11,8 +11,234 @@
 pub mod config;
 pub mod executor;
 pub mod handoff;
-// pub mod io;
+pub mod io;
 pub mod rt;
 pub mod rtsys;
 pub mod sd_notify;
 pub mod stats;
+
+use crate::alloc_count;
+use crate::backend::{Backend, SimBackend};
+use crate::sim::model::Model;
+use crate::sim::{SimOptions, Simulator};
+use config::DaemonConfig;
+use executor::Executor;
+use rt::{Clock, LoopLimits, Shared};
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+
+/// Why the daemon stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum DaemonError {
+    /// The IPC failed.
+    #[error("iceoryx2: {0}")]
+    Ipc(#[from] shm_schema::ipc::IpcError),
+    /// A thread could not be started.
+    #[error("cannot start the {0} thread: {1}")]
+    Thread(&'static str, std::io::Error),
+    /// A thread panicked.
+    #[error("the {0} thread panicked")]
+    Panicked(&'static str),
+    /// The signal handlers could not be installed.
+    #[error("cannot install the SIGINT/SIGTERM handlers: {0}")]
+    Signals(std::io::Error),
+}
+
+/// What the RT thread managed to get of its real-time setup.
+#[derive(Debug, Clone, Default)]
+pub struct RtSetup {
+    /// SCHED_FIFO in force.
+    pub fifo: bool,
+    /// Problems, one line each, to report once.
+    pub warnings: Vec<String>,
+}
+
+/// Memory locking for the whole process; returns a warning if it is not allowed.
+pub fn lock_memory(enabled: bool) -> Option<String> {
+    if !enabled {
+        return None;
+    }
+    rtsys::lock_memory()
+        .err()
+        .map(|e| format!("mlockall failed ({e}): running with pageable memory"))
+}
+
+/// The RT thread's own setup: priority, CPU, stack prefault (before `watch_this_thread`).
+pub fn setup_rt_thread(cfg: &config::RtConfig) -> RtSetup {
+    let mut out = RtSetup::default();
+    match rtsys::set_fifo(cfg.priority) {
+        Ok(()) => out.fifo = true,
+        Err(e) => out.warnings.push(format!(
+            "no real-time priority (SCHED_FIFO {} refused: {e}); running anyway with normal scheduling",
+            cfg.priority
+        )),
+    }
+    if let Some(cpu) = cfg.cpu
+        && let Err(e) = rtsys::pin_to_cpu(cpu)
+    {
+        out.warnings
+            .push(format!("cannot pin the RT thread to CPU {cpu}: {e}"));
+    }
+    rtsys::prefault_stack(256 * 1024);
+    out
+}
+
+/// Stack of the RT thread, bytes.
+pub const RT_STACK: usize = 1024 * 1024;
+
+/// Runs the daemon on the in-process simulator until SIGINT/SIGTERM: the RT thread, the I/O
+/// thread, systemd notification. Returns when both threads have stopped, the robot in its
+/// safe state.
+pub fn run_sim(model: Model, config: DaemonConfig, clock: Clock) -> Result<(), DaemonError> {
+    let options = SimOptions::for_model(&model);
+    let backend = SimBackend::new(Simulator::new(model, options, Default::default()));
+    run(backend, config, clock)
+}
+
+/// Runs the daemon on `backend` (see [`run_sim`]).
+pub fn run<B: Backend + Send + 'static>(
+    backend: B,
+    config: DaemonConfig,
+    clock: Clock,
+) -> Result<(), DaemonError> {
+    let shared = Arc::new(Shared::new(shm_schema::MAX_TRACE_SAMPLES));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&shared.shutdown))
+            .map_err(DaemonError::Signals)?;
+    }
+    if let Some(w) = lock_memory(config.rt.lock_memory) {
+        eprintln!("rt-daemon: {w}");
+    }
+    let _pm_qos = rtsys::hold_cpu_dma_latency_zero();
+    let max_ticks = (config.rollout.max_duration_s * 1e3).round() as usize;
+    let robot = config.robot_params();
+    let rt_cfg = config.rt;
+    let rt_shared = Arc::clone(&shared);
+    let rt = std::thread::Builder::new()
+        .name("rt".into())
+        .stack_size(RT_STACK)
+        .spawn(move || {
+            let setup = setup_rt_thread(&rt_cfg);
+            for w in &setup.warnings {
+                eprintln!("rt-daemon: {w}");
+            }
+            rt_shared
+                .realtime_priority
+                .store(setup.fifo, Ordering::Relaxed);
+            let mut exec = Executor::new(backend, robot, max_ticks);
+            rt::rt_loop(&mut exec, &rt_shared, clock, LoopLimits::default());
+        })
+        .map_err(|e| DaemonError::Thread("RT", e))?;
+    let _ = shared.rt_thread.set(rt.thread().clone());
+
+    let io_shared = Arc::clone(&shared);
+    let settings = io::IoSettings {
+        robot: config.robot.clone(),
+        status_period: std::time::Duration::from_millis(config.status.period_ms),
+    };
+    let io = std::thread::Builder::new()
+        .name("io".into())
+        .spawn(move || {
+            let sd = sd_notify::SdNotify::from_env();
+            let r = io::io_loop(&settings, &io_shared, || {
+                eprintln!(
+                    "rt-daemon: serving `{}` ({:?} clock)",
+                    settings.robot, clock
+                );
+                sd.notify("READY=1");
+            });
+            // whatever ended the I/O thread ends the daemon
+            io_shared.shutdown.store(true, Ordering::Release);
+            io_shared.wake_rt();
+            sd.notify("STOPPING=1");
+            r
+        })
+        .map_err(|e| DaemonError::Thread("I/O", e))?;
+    let _ = shared.io_thread.set(io.thread().clone());
+
+    let io_result = io.join().map_err(|_| DaemonError::Panicked("I/O"))?;
+    shared.shutdown.store(true, Ordering::Release);
+    shared.wake_rt();
+    rt.join().map_err(|_| DaemonError::Panicked("RT"))?;
+    io_result?;
+    Ok(())
+}
+
+/// The report of `rt-daemon latency`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LatencyReport {
+    /// Cycles run.
+    pub cycles: u64,
+    /// Loop statistics.
+    pub stats: shm_schema::LoopStats,
+    /// Allocations made by the RT thread inside its loop.
+    pub allocations_in_loop: u64,
+    /// Minor page faults of the RT thread after its warm-up.
+    pub minor_faults_in_loop: u64,
+    /// SCHED_FIFO was in force.
+    pub fifo: bool,
+    /// Setup warnings.
+    pub warnings: Vec<String>,
+}
+
+/// Runs the RT loop in realtime mode on the simulated robot for `duration_s`, with rollouts
+/// of the initial jump policy posted back to back (so every cycle does real work), no IPC.
+pub fn latency(
+    model: Model,
+    config: &DaemonConfig,
+    duration_s: f64,
+) -> Result<LatencyReport, DaemonError> {
+    let shared = Arc::new(Shared::new(shm_schema::MAX_TRACE_SAMPLES));
+    let mut warnings: Vec<String> = lock_memory(config.rt.lock_memory).into_iter().collect();
+    let _pm_qos = rtsys::hold_cpu_dma_latency_zero();
+    let options = SimOptions::for_model(&model);
+    let backend = SimBackend::new(Simulator::new(model, options, Default::default()));
+    let robot = config.robot_params();
+    let rt_cfg = config.rt;
+    let cycles = (duration_s * 1e3).round() as u64;
+    let allocations_before = alloc_count::watched_allocations();
+    let rt_shared = Arc::clone(&shared);
+    let rt = std::thread::Builder::new()
+        .name("rt".into())
+        .stack_size(RT_STACK)
+        .spawn(move || {
+            let setup = setup_rt_thread(&rt_cfg);
+            let mut exec = Executor::new(backend, robot, 10_000);
+            rt::rt_loop(
+                &mut exec,
+                &rt_shared,
+                Clock::Realtime,
+                LoopLimits {
+                    max_cycles: Some(cycles),
+                    warmup_cycles: 1000,
+                },
+            );
+            setup
+        })
+        .map_err(|e| DaemonError::Thread("RT", e))?;
+    // the feeder: keep a jump request waiting, and drain finished traces
+    let request = shm_schema::RolloutRequest::new(
+        shm_schema::Task::VerticalJump,
+        1,
+        &controller_core::jump::INITIAL_JUMP_THETA,
+    )
+    .validate()
+    .expect("the initial policy is a valid request");
+    while !rt.is_finished() {
+        if !shared.mailbox.is_full() {
+            shared.mailbox.post(&request);
+        }
+        drop(shared.trace.begin_read());
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    let setup = rt.join().map_err(|_| DaemonError::Panicked("RT"))?;
+    warnings.extend(setup.warnings);
+    Ok(LatencyReport {
+        cycles: shared.stats.cycles(),
+        stats: shared.stats.summary(),
+        allocations_in_loop: alloc_count::watched_allocations() - allocations_before,
+        minor_faults_in_loop: shared.steady_minor_faults.load(Ordering::Relaxed),
+        fifo: setup.fifo,
+        warnings,
+    })
+}

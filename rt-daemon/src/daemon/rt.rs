@@ -18,8 +18,8 @@ use crate::alloc_count;
 use crate::backend::Backend;
 use controller_core::safety::Faults;
 use shm_schema::{Mode, Outcome, SCHEMA_VERSION, TraceHeader};
-use std::sync::OnceLock;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
+use std::sync::{Arc, OnceLock};
 use std::thread::Thread;
 use std::time::Duration;
 
@@ -63,8 +63,8 @@ pub struct Shared {
     pub rollouts: AtomicU64,
     /// The running request id (0: none).
     pub current_request: AtomicU64,
-    /// Set to end both threads.
-    pub shutdown: AtomicBool,
+    /// Set to end both threads (shared with the signal handlers).
+    pub shutdown: Arc<AtomicBool>,
     /// The RT thread runs with SCHED_FIFO.
     pub realtime_priority: AtomicBool,
     /// The RT thread (to wake it in freerun).
@@ -87,7 +87,7 @@ impl Shared {
             faults: AtomicU32::new(0),
             rollouts: AtomicU64::new(0),
             current_request: AtomicU64::new(0),
-            shutdown: AtomicBool::new(false),
+            shutdown: Arc::new(AtomicBool::new(false)),
             realtime_priority: AtomicBool::new(false),
             rt_thread: OnceLock::new(),
             io_thread: OnceLock::new(),

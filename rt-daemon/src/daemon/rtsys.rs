@@ -100,3 +100,15 @@ pub fn prefault_stack(bytes: usize) {
     }
     touch(bytes);
 }
+
+/// Asks the kernel's PM QoS for zero CPU wake-up latency (no deep C-states) for as long as the
+/// returned file stays open, as cyclictest does. `None` where the file is missing or refused.
+pub fn hold_cpu_dma_latency_zero() -> Option<std::fs::File> {
+    use std::io::Write;
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/cpu_dma_latency")
+        .ok()?;
+    f.write_all(&0i32.to_ne_bytes()).ok()?;
+    Some(f)
+}

@@ -1,0 +1,157 @@
+//! The iceoryx2 services of one robot, opened with the same settings by both sides (feature
+//! `ipc`). Only publish-subscribe and events: they also cross hosts over a tunnel.
+
+use crate::{Command, RolloutRequest, Service, Status, TraceHeader, TraceSample, service_name};
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+use std::format;
+use std::string::{String, ToString};
+
+/// The request service's subscriber queue (requests waiting for the daemon).
+pub const REQUEST_QUEUE: usize = 64;
+/// Traces a subscriber can hold before the oldest is dropped.
+pub const TRACE_QUEUE: usize = 4;
+/// Initial trace slice length; the publisher grows its memory (power of two) for longer ones.
+pub const TRACE_INITIAL_SLICE: usize = 4096;
+/// Most clients (learners, operator tools) per robot.
+pub const MAX_CLIENTS: usize = 8;
+
+/// An iceoryx2 call failed.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct IpcError {
+    /// What was being done.
+    pub what: &'static str,
+    /// iceoryx2's error.
+    pub detail: String,
+}
+
+impl core::fmt::Display for IpcError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "{}: {}", self.what, self.detail)
+    }
+}
+
+impl std::error::Error for IpcError {}
+
+/// Maps any iceoryx2 error into an [`IpcError`] naming the step.
+pub fn ipc_err<E: core::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> IpcError {
+    move |e| IpcError {
+        what,
+        detail: format!("{e:?}"),
+    }
+}
+
+/// The services of one robot.
+pub struct Services {
+    /// Learner → daemon.
+    pub request: publish_subscribe::PortFactory<ipc::Service, RolloutRequest, ()>,
+    /// Daemon → learner.
+    pub trace: publish_subscribe::PortFactory<ipc::Service, [TraceSample], TraceHeader>,
+    /// Daemon → anyone (history 1: a new subscriber sees the last status at once).
+    pub status: publish_subscribe::PortFactory<ipc::Service, Status, ()>,
+    /// Anyone → daemon.
+    pub command: publish_subscribe::PortFactory<ipc::Service, Command, ()>,
+    /// Wakes the daemon.
+    pub daemon_wake: event::PortFactory<ipc::Service>,
+    /// Wakes the clients.
+    pub client_wake: event::PortFactory<ipc::Service>,
+}
+
+fn name(robot: &str, s: Service) -> Result<ServiceName, IpcError> {
+    let n = service_name(robot, s).map_err(|e| IpcError {
+        what: "service name",
+        detail: e.to_string(),
+    })?;
+    ServiceName::new(n.as_str()).map_err(ipc_err("service name"))
+}
+
+impl Services {
+    /// Opens (or creates) every service of `robot`.
+    pub fn open(node: &Node<ipc::Service>, robot: &str) -> Result<Self, IpcError> {
+        let request = node
+            .service_builder(&name(robot, Service::RolloutRequest)?)
+            .publish_subscribe::<RolloutRequest>()
+            .max_publishers(MAX_CLIENTS)
+            .max_subscribers(2)
+            .subscriber_max_buffer_size(REQUEST_QUEUE)
+            .history_size(0)
+            .open_or_create()
+            .map_err(ipc_err("open the rollout-request service"))?;
+        let trace = node
+            .service_builder(&name(robot, Service::RolloutTrace)?)
+            .publish_subscribe::<[TraceSample]>()
+            .user_header::<TraceHeader>()
+            .max_publishers(2)
+            .max_subscribers(MAX_CLIENTS)
+            .subscriber_max_buffer_size(TRACE_QUEUE)
+            .history_size(0)
+            .open_or_create()
+            .map_err(ipc_err("open the rollout-trace service"))?;
+        let status = node
+            .service_builder(&name(robot, Service::Status)?)
+            .publish_subscribe::<Status>()
+            .max_publishers(2)
+            .max_subscribers(MAX_CLIENTS)
+            .subscriber_max_buffer_size(2)
+            .history_size(1)
+            .open_or_create()
+            .map_err(ipc_err("open the status service"))?;
+        let command = node
+            .service_builder(&name(robot, Service::Command)?)
+            .publish_subscribe::<Command>()
+            .max_publishers(MAX_CLIENTS)
+            .max_subscribers(2)
+            .subscriber_max_buffer_size(16)
+            .history_size(0)
+            .open_or_create()
+            .map_err(ipc_err("open the command service"))?;
+        let daemon_wake = node
+            .service_builder(&name(robot, Service::DaemonWake)?)
+            .event()
+            .max_notifiers(MAX_CLIENTS)
+            .max_listeners(2)
+            .open_or_create()
+            .map_err(ipc_err("open the daemon-wake event"))?;
+        let client_wake = node
+            .service_builder(&name(robot, Service::ClientWake)?)
+            .event()
+            .max_notifiers(2)
+            .max_listeners(MAX_CLIENTS)
+            .open_or_create()
+            .map_err(ipc_err("open the client-wake event"))?;
+        Ok(Self {
+            request,
+            trace,
+            status,
+            command,
+            daemon_wake,
+            client_wake,
+        })
+    }
+}
+
+/// Removes what dead nodes (processes killed with SIGKILL) left in shared memory; returns how
+/// many were cleaned.
+pub fn remove_stale_nodes() -> usize {
+    let mut cleaned = 0;
+    let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
+        if let NodeState::<ipc::Service>::Dead(view) = state
+            && view.try_remove_stale_resources().is_ok()
+        {
+            cleaned += 1;
+        }
+        CallbackProgression::Continue
+    });
+    cleaned
+}
+
+/// A node for `role` (e.g. `rt-daemon-leg0`), without iceoryx2's own signal handling (the
+/// processes handle SIGINT/SIGTERM themselves, to reach the safe state first).
+pub fn node(role: &str) -> Result<Node<ipc::Service>, IpcError> {
+    let node_name = NodeName::new(role).map_err(ipc_err("node name"))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(ipc_err("create the iceoryx2 node"))
+}
