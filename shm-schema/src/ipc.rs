@@ -133,6 +133,7 @@ impl Services {
 /// Removes what dead nodes (processes killed with SIGKILL) left in shared memory; returns how
 /// many were cleaned.
 pub fn remove_stale_nodes() -> usize {
+    quiet();
     let mut cleaned = 0;
     let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
         if let NodeState::<ipc::Service>::Dead(view) = state
@@ -145,9 +146,16 @@ pub fn remove_stale_nodes() -> usize {
     cleaned
 }
 
+/// iceoryx2 warns that it runs without a config file (its defaults are what we want) and
+/// reports other details at lower levels; our processes print what matters themselves.
+fn quiet() {
+    set_log_level(LogLevel::Error);
+}
+
 /// A node for `role` (e.g. `rt-daemon-leg0`), without iceoryx2's own signal handling (the
 /// processes handle SIGINT/SIGTERM themselves, to reach the safe state first).
 pub fn node(role: &str) -> Result<Node<ipc::Service>, IpcError> {
+    quiet();
     let node_name = NodeName::new(role).map_err(ipc_err("node name"))?;
     NodeBuilder::new()
         .name(&node_name)

@@ -20,7 +20,7 @@ pub use request::{
     ValidRequest,
 };
 pub use status::{LoopStats, Mode, Status};
-pub use trace::{MAX_TRACE_SAMPLES, Outcome, TraceHeader, TraceSample};
+pub use trace::{MAX_TRACE_SAMPLES, Outcome, TraceHeader, TraceSample, phase};
 
 /// Version of the message layout; part of every service name and every message, so that a
 /// daemon and a learner built from different schemas never exchange data.

@@ -166,3 +166,21 @@ impl TraceSample {
 
 const _: () = assert!(core::mem::size_of::<TraceHeader>() == 48);
 const _: () = assert!(core::mem::size_of::<TraceSample>() == 8 + 8 + 9 * 16 + 8);
+
+/// The controller phase codes of [`TraceSample::phase`].
+pub mod phase {
+    /// Jump: moving to and settling in the start posture.
+    pub const PREPARE: u32 = 0;
+    /// Jump: playing the policy.
+    pub const THRUST: u32 = 1;
+    /// Jump: in the air.
+    pub const FLIGHT: u32 = 2;
+    /// Jump: landed, absorbing.
+    pub const STOPPING: u32 = 3;
+    /// Jump: finished.
+    pub const DONE: u32 = 4;
+    /// Hopping: in the air.
+    pub const HOP_FLIGHT: u32 = 5;
+    /// Hopping: on the ground.
+    pub const STANCE: u32 = 6;
+}

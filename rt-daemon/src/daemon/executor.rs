@@ -45,35 +45,29 @@ impl Default for RobotParams {
     }
 }
 
-/// Phase codes in the trace.
+/// Phase codes in the trace (the values are [`shm_schema::phase`]).
 pub mod phase {
     use super::*;
+    pub use shm_schema::phase::*;
 
-    /// Code of a jump phase (0 prepare, 1 thrust, 2 flight, 3 stopping, 4 done).
+    /// Code of a jump phase.
     pub fn jump(p: JumpPhase) -> u32 {
         match p {
-            JumpPhase::Prepare => 0,
-            JumpPhase::Thrust => 1,
-            JumpPhase::Flight => 2,
-            JumpPhase::Stopping => 3,
-            JumpPhase::Done => 4,
+            JumpPhase::Prepare => PREPARE,
+            JumpPhase::Thrust => THRUST,
+            JumpPhase::Flight => FLIGHT,
+            JumpPhase::Stopping => STOPPING,
+            JumpPhase::Done => DONE,
         }
     }
 
-    /// Code of a hopping phase (5 flight, 6 stance).
+    /// Code of a hopping phase.
     pub fn hop(p: HopPhase) -> u32 {
         match p {
-            HopPhase::Flight => 5,
-            HopPhase::Stance => 6,
+            HopPhase::Flight => HOP_FLIGHT,
+            HopPhase::Stance => STANCE,
         }
     }
-
-    /// Thrust.
-    pub const THRUST: u32 = 1;
-    /// Jump flight.
-    pub const FLIGHT: u32 = 2;
-    /// Hopping stance.
-    pub const STANCE: u32 = 6;
 }
 
 #[allow(clippy::large_enum_variant)] // both are a few kB, held inline so that a start allocates nothing

@@ -1,0 +1,197 @@
+//! The client side of a daemon's services: send a rollout request, wait for its trace, read
+//! the status, send commands. Every wait has a deadline; a daemon that stops publishing its
+//! status while a rollout is pending is reported as gone, not waited for.
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use shm_schema::ipc::{IpcError, Services, ipc_err};
+use shm_schema::{
+    Command, CommandKind, Outcome, RejectReason, Rejection, RolloutRequest, SchemaError, Status, TraceHeader,
+    TraceSample,
+};
+use std::time::{Duration, Instant};
+
+/// Why a client call failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ClientError {
+    /// iceoryx2 failed.
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    /// No daemon published a status within the wait.
+    #[error("no daemon answers for robot `{robot}` (no status within {waited:?})")]
+    NoDaemon {
+        /// The robot.
+        robot: String,
+        /// How long we waited.
+        waited: Duration,
+    },
+    /// The daemon stopped publishing its status while we waited for a trace.
+    #[error("the daemon for `{robot}` stopped answering during rollout {request_id} (no status for {silent:?})")]
+    DaemonGone {
+        /// The robot.
+        robot: String,
+        /// The request.
+        request_id: u64,
+        /// How long it was silent.
+        silent: Duration,
+    },
+    /// No trace within the deadline.
+    #[error("no trace for rollout {request_id} within {waited:?}")]
+    Timeout {
+        /// The request.
+        request_id: u64,
+        /// How long we waited.
+        waited: Duration,
+    },
+    /// A received message did not validate.
+    #[error("a malformed message from the daemon: {0}")]
+    Schema(SchemaError),
+}
+
+/// A trace as received.
+#[derive(Debug, Clone)]
+pub struct Trace {
+    /// The header.
+    pub header: TraceHeader,
+    /// How the rollout ended.
+    pub outcome: Outcome,
+    /// Why it was rejected (if it was).
+    pub rejection: Option<Rejection>,
+    /// The samples.
+    pub samples: Vec<TraceSample>,
+}
+
+/// A connection to one robot's daemon.
+pub struct DaemonClient {
+    robot: String,
+    _node: Node<ipc::Service>,
+    _services: Services,
+    requests: Publisher<ipc::Service, RolloutRequest, ()>,
+    commands: Publisher<ipc::Service, Command, ()>,
+    traces: Subscriber<ipc::Service, [TraceSample], TraceHeader>,
+    status: Subscriber<ipc::Service, Status, ()>,
+    wake_daemon: Notifier<ipc::Service>,
+    woken: Listener<ipc::Service>,
+    last_status: Option<(Status, Instant)>,
+    next_id: u64,
+    /// How long the daemon may be silent (no status) during a rollout before it counts as gone.
+    pub silence_limit: Duration,
+}
+
+impl DaemonClient {
+    /// Opens the services of `robot` (they exist once any side has opened them).
+    pub fn connect(robot: &str) -> Result<Self, ClientError> {
+        shm_schema::ipc::remove_stale_nodes();
+        let node = shm_schema::ipc::node(&format!("learner-{robot}-{}", std::process::id()))?;
+        let services = Services::open(&node, robot)?;
+        let requests = services.request.publisher_builder().create().map_err(ipc_err("request publisher"))?;
+        let commands = services.command.publisher_builder().create().map_err(ipc_err("command publisher"))?;
+        let traces = services.trace.subscriber_builder().create().map_err(ipc_err("trace subscriber"))?;
+        let status = services.status.subscriber_builder().create().map_err(ipc_err("status subscriber"))?;
+        let wake_daemon = services.daemon_wake.notifier_builder().create().map_err(ipc_err("daemon-wake notifier"))?;
+        let woken = services.client_wake.listener_builder().create().map_err(ipc_err("client-wake listener"))?;
+        // distinct ids per client process, so that two learners never confuse their traces
+        let next_id = (u64::from(std::process::id()) << 32) | 1;
+        Ok(Self {
+            robot: robot.into(),
+            _node: node,
+            _services: services,
+            requests,
+            commands,
+            traces,
+            status,
+            wake_daemon,
+            woken,
+            last_status: None,
+            next_id,
+            silence_limit: Duration::from_secs(2),
+        })
+    }
+
+    /// The robot name.
+    pub fn robot(&self) -> &str {
+        &self.robot
+    }
+
+    fn poll_status(&mut self) -> Result<(), ClientError> {
+        while let Some(s) = self.status.receive().map_err(ipc_err("receive a status"))? {
+            let st = *s.payload();
+            st.validate().map_err(ClientError::Schema)?;
+            self.last_status = Some((st, Instant::now()));
+        }
+        Ok(())
+    }
+
+    /// The latest status seen (polling first).
+    pub fn status(&mut self) -> Result<Option<Status>, ClientError> {
+        self.poll_status()?;
+        Ok(self.last_status.map(|(s, _)| s))
+    }
+
+    /// Waits up to `timeout` for a status from a live daemon.
+    pub fn wait_for_daemon(&mut self, timeout: Duration) -> Result<Status, ClientError> {
+        let start = Instant::now();
+        loop {
+            self.poll_status()?;
+            if let Some((s, at)) = self.last_status
+                && at >= start
+            {
+                return Ok(s);
+            }
+            if start.elapsed() >= timeout {
+                return Err(ClientError::NoDaemon { robot: self.robot.clone(), waited: timeout });
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// Sends a command.
+    pub fn command(&self, kind: CommandKind) -> Result<(), ClientError> {
+        self.commands.send_copy(Command::new(kind)).map_err(ipc_err("send a command"))?;
+        self.wake_daemon.notify().map_err(ipc_err("wake the daemon"))?;
+        Ok(())
+    }
+
+    /// A fresh request id.
+    pub fn next_request_id(&mut self) -> u64 {
+        let id = self.next_id;
+        self.next_id += 1;
+        id
+    }
+
+    /// Sends `request` (its id is replaced by a fresh one) and waits up to `timeout` for its
+    /// trace. Traces of other requests (another client's) are skipped.
+    pub fn rollout(&mut self, mut request: RolloutRequest, timeout: Duration) -> Result<Trace, ClientError> {
+        request.request_id = self.next_request_id();
+        let id = request.request_id;
+        self.requests.send_copy(request).map_err(ipc_err("send a request"))?;
+        self.wake_daemon.notify().map_err(ipc_err("wake the daemon"))?;
+        let start = Instant::now();
+        loop {
+            while let Some(s) = self.traces.receive().map_err(ipc_err("receive a trace"))? {
+                let h = *s.user_header();
+                if h.request_id != id {
+                    continue;
+                }
+                let (outcome, reason) = h.validate(s.payload().len()).map_err(ClientError::Schema)?;
+                let rejection = (reason != RejectReason::None).then_some(Rejection { reason, detail: h.reason_detail });
+                return Ok(Trace { header: h, outcome, rejection, samples: s.payload().to_vec() });
+            }
+            self.poll_status()?;
+            if let Some((_, at)) = self.last_status {
+                let silent = at.elapsed();
+                if silent > self.silence_limit && start.elapsed() > self.silence_limit {
+                    return Err(ClientError::DaemonGone { robot: self.robot.clone(), request_id: id, silent });
+                }
+            }
+            let waited = start.elapsed();
+            if waited >= timeout {
+                return Err(ClientError::Timeout { request_id: id, waited });
+            }
+            let _ = self.woken.timed_wait(|_| {}, Duration::from_millis(5).min(timeout - waited));
+        }
+    }
+}

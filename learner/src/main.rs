@@ -1,0 +1,148 @@
+//! `learner`: learns the paper's tasks with PI² against one or more rt-daemons (issue 4), and
+//! evaluates policies: `learner eval` sends one noiseless rollout and prints its metrics.
+
+use anyhow::{Context, bail};
+use clap::{Parser, Subcommand};
+use learner::client::DaemonClient;
+use learner::metrics::{hop_metrics, jump_metrics};
+use learner::policy_file::{PolicyFile, PolicyFileError, task_from_name};
+use learner::spawn::SpawnedDaemon;
+use shm_schema::{Outcome, RolloutRequest, Task};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+#[derive(Parser)]
+#[command(version, about = "Reinforcement learning of single-legged locomotion (PI²)")]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Run one noiseless rollout of a policy and print its metrics.
+    Eval {
+        /// The task: vertical-jump, long-jump or hop.
+        #[arg(long)]
+        task: String,
+        /// Policy file (TOML or JSON); default: the task's hand-made initial policy.
+        #[arg(long)]
+        policy: Option<PathBuf>,
+        /// Robot (daemon) name.
+        #[arg(long, default_value = "leg0")]
+        robot: String,
+        /// Model for a daemon this command starts itself (when none answers).
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// Longest wait for the trace, s.
+        #[arg(long, default_value_t = 60.0)]
+        timeout_s: f64,
+    },
+}
+
+/// Connects to the robot's daemon, starting a simulated one if none answers.
+fn connect(robot: &str, model: Option<&std::path::Path>) -> anyhow::Result<(DaemonClient, Option<SpawnedDaemon>)> {
+    let mut client = DaemonClient::connect(robot)?;
+    if client.wait_for_daemon(Duration::from_millis(400)).is_ok() {
+        if model.is_some() {
+            eprintln!("learner: a daemon already serves `{robot}`; --model applies only to a daemon this command starts");
+        }
+        return Ok((client, None));
+    }
+    let mut daemon = SpawnedDaemon::start(robot, model)?;
+    let status = client.wait_for_daemon(Duration::from_secs(15));
+    if status.is_err() {
+        if !daemon.is_running() {
+            bail!("the rt-daemon this command started for `{robot}` exited at once (run it by hand to see why)");
+        }
+        status?;
+    }
+    Ok((client, Some(daemon)))
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Cmd::Eval { task, policy, robot, model, json, timeout_s } => {
+            let task = task_from_name(&task)
+                .ok_or_else(|| anyhow::anyhow!("--task: unknown task `{task}` (expected vertical-jump, long-jump or hop)"))?;
+            let policy = match &policy {
+                Some(p) => {
+                    let f = PolicyFile::load(p)?;
+                    if f.task != task {
+                        return Err(PolicyFileError::WrongTask {
+                            path: p.clone(),
+                            found: f.task.name().into(),
+                            wanted: task.name().into(),
+                        }
+                        .into());
+                    }
+                    f
+                }
+                None => PolicyFile::initial(task),
+            };
+            if !(timeout_s.is_finite() && timeout_s > 0.0) {
+                bail!("--timeout-s must be positive, got {timeout_s}");
+            }
+            let (mut client, _daemon) = connect(&robot, model.as_deref())?;
+            let request = RolloutRequest::new(task, 0, &policy.parameters);
+            let trace = client.rollout(request, Duration::from_secs_f64(timeout_s))?;
+            match trace.outcome {
+                Outcome::Rejected => {
+                    let why = trace.rejection.map_or_else(|| "no reason given".to_string(), |r| r.to_string());
+                    let src = policy_source(&cli_policy_path(&policy));
+                    bail!("the daemon rejected the policy{src}: {why}");
+                }
+                Outcome::Aborted => {
+                    bail!("the rollout was aborted after {} samples (faults {:#x})", trace.samples.len(), trace.header.faults)
+                }
+                Outcome::Completed => {}
+            }
+            let value = match task {
+                Task::VerticalJump | Task::LongJump => {
+                    let m = jump_metrics(&trace.samples, [70.0, 70.0]).context("computing the jump's metrics")?;
+                    let mut v = serde_json::to_value(m)?;
+                    v["task"] = task.name().into();
+                    v["samples"] = trace.samples.len().into();
+                    v
+                }
+                Task::Hop => {
+                    let hops = shm_schema::TaskSettings::for_task(Task::Hop).hops as usize;
+                    let m = hop_metrics(&trace.samples, hops, hops.saturating_sub(6)).context("computing the hops' metrics")?;
+                    let mut v = serde_json::to_value(m)?;
+                    v["task"] = task.name().into();
+                    v["l_td_m"] = policy.parameters.first().copied().unwrap_or(f64::NAN).into();
+                    v["samples"] = trace.samples.len().into();
+                    v
+                }
+            };
+            if json {
+                println!("{value}");
+            } else {
+                println!("{}", serde_json::to_string_pretty(&value)?);
+            }
+        }
+    }
+    Ok(())
+}
+
+fn cli_policy_path(_p: &PolicyFile) -> Option<PathBuf> {
+    None
+}
+
+fn policy_source(p: &Option<PathBuf>) -> String {
+    p.as_ref().map(|p| format!(" ({})", p.display())).unwrap_or_default()
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("learner: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

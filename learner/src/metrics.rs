@@ -1,0 +1,245 @@
+//! What a rollout achieved, computed from its trace alone (the learner is model-free), and
+//! the paper's costs.
+//!
+//! Jumps (section IV): the thrust starts at the first thrust sample (z0, x0 there); lift-off is
+//! the first sample after it without contact (z_lo); touchdown is the first sample of the
+//! controller's stopping phase (x_td, foot x) — the controller decides touchdown (contact while
+//! falling), since the knee spring also deflects in the leg's swing right after lift-off; the
+//! apex is the highest base z in between (z_ap). Jump height Δz = z_ap − z_lo
+//! (eq. 6), touchdown offset Δx = x0 − x_td (eq. 7), vertical-jump cost φ = 0.3·|Δx| − Δz
+//! (eq. 8). Hopping (section V): each stance's positive motor work ∫max(P_hip,0) +
+//! max(P_knee,0) dt (eq. 13), and the foot clearance of the flight after it (eq. 14).
+
+use shm_schema::{TraceSample, phase};
+
+/// What a jump achieved.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct JumpMetrics {
+    /// Δz = z_ap − z_lo, m (0 without lift-off).
+    pub jump_height_m: f64,
+    /// Δx = x0 − x_td, m.
+    pub touchdown_offset_m: f64,
+    /// z0 − lowest z during the thrust, m.
+    pub countermovement_depth_m: f64,
+    /// The foot left the ground during the thrust.
+    pub lift_off: bool,
+    /// Time of lift-off after the thrust began, s.
+    pub t_lift_off_s: f64,
+    /// Base z at the start of the thrust, m.
+    pub z0_m: f64,
+    /// Base z at lift-off, m.
+    pub z_lo_m: f64,
+    /// Highest base z in flight, m.
+    pub z_ap_m: f64,
+    /// Foot x at touchdown, m.
+    pub x_foot_td_m: f64,
+    /// Largest hip + knee spring energy before lift-off, J (stored in the SEAs).
+    pub peak_spring_energy_j: f64,
+    /// Eq. 8: 0.3·|Δx| − Δz.
+    pub cost: f64,
+}
+
+/// Why a trace yields no metrics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum MetricsError {
+    /// The trace has no thrust phase.
+    #[error("the trace has no thrust phase")]
+    NoThrust,
+    /// Fewer hops than asked for.
+    #[error("the trace has {found} complete hops, {wanted} are needed")]
+    TooFewHops {
+        /// Hops found.
+        found: usize,
+        /// Hops needed.
+        wanted: usize,
+    },
+}
+
+/// Spring energy ½·T²/c of both joints, J.
+fn spring_energy(s: &TraceSample, stiffness: [f64; 2]) -> f64 {
+    0.5 * (s.spring_torque_nm[0].powi(2) / stiffness[0] + s.spring_torque_nm[1].powi(2) / stiffness[1])
+}
+
+/// Jump metrics; `stiffness` are the SEA springs (Nm/rad) for the stored-energy figure.
+pub fn jump_metrics(t: &[TraceSample], stiffness: [f64; 2]) -> Result<JumpMetrics, MetricsError> {
+    let start = t.iter().position(|s| s.phase == phase::THRUST).ok_or(MetricsError::NoThrust)?;
+    let (x0, z0, t0) = (t[start].base_m[0], t[start].base_m[1], t[start].t_s);
+    let lo = (start..t.len()).find(|&i| t[i].contact == 0);
+    let min_z = t[start..lo.unwrap_or(t.len())]
+        .iter()
+        .filter(|s| s.phase == phase::THRUST)
+        .map(|s| s.base_m[1])
+        .fold(z0, f64::min);
+    let peak_spring_energy_j =
+        t[start..lo.unwrap_or(t.len())].iter().map(|s| spring_energy(s, stiffness)).fold(0.0, f64::max);
+    let Some(lo) = lo else {
+        let dx = x0 - t.last().map_or(x0, |s| s.base_m[0]);
+        return Ok(JumpMetrics {
+            jump_height_m: 0.0,
+            touchdown_offset_m: dx,
+            countermovement_depth_m: (z0 - min_z).max(0.0),
+            lift_off: false,
+            t_lift_off_s: 0.0,
+            z0_m: z0,
+            z_lo_m: z0,
+            z_ap_m: z0,
+            x_foot_td_m: t.last().map_or(0.0, |s| s.foot_m[0]),
+            peak_spring_energy_j,
+            cost: 0.3 * dx.abs(),
+        });
+    };
+    let td = (lo..t.len()).find(|&i| t[i].phase == phase::STOPPING).unwrap_or(t.len() - 1);
+    let z_lo = t[lo].base_m[1];
+    let z_ap = t[lo..=td].iter().map(|s| s.base_m[1]).fold(z_lo, f64::max);
+    let dz = z_ap - z_lo;
+    let dx = x0 - t[td].base_m[0];
+    Ok(JumpMetrics {
+        jump_height_m: dz,
+        touchdown_offset_m: dx,
+        countermovement_depth_m: (z0 - min_z).max(0.0),
+        lift_off: lo > 0 && t[lo - 1].phase == phase::THRUST,
+        t_lift_off_s: t[lo].t_s - t0,
+        z0_m: z0,
+        z_lo_m: z_lo,
+        z_ap_m: z_ap,
+        x_foot_td_m: t[td].foot_m[0],
+        peak_spring_energy_j,
+        cost: 0.3 * dx.abs() - dz,
+    })
+}
+
+/// One hop from the trace.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Hop {
+    /// Positive motor work in the stance, J (eq. 13).
+    pub motor_work_j: f64,
+    /// Highest foot height in the flight after it, m.
+    pub foot_clearance_m: f64,
+    /// Stance duration, s.
+    pub stance_time_s: f64,
+}
+
+/// The hops of a trace: each stance and the flight up to the next stance (the last stance
+/// without a following one is not a complete hop).
+pub fn hops(t: &[TraceSample]) -> Vec<Hop> {
+    let mut stances = Vec::new();
+    let mut i = 0;
+    while i < t.len() {
+        if t[i].phase == phase::STANCE {
+            let j = (i..t.len()).find(|&j| t[j].phase != phase::STANCE).unwrap_or(t.len());
+            stances.push((i, j));
+            i = j;
+        } else {
+            i += 1;
+        }
+    }
+    stances
+        .windows(2)
+        .map(|w| {
+            let ((a, b), (c, _)) = (w[0], w[1]);
+            let dt = if b > a + 1 { t[a + 1].t_s - t[a].t_s } else { 1e-3 };
+            let work = t[a..b].iter().map(|s| s.motor_power_w[0].max(0.0) + s.motor_power_w[1].max(0.0)).sum::<f64>() * dt;
+            let clearance = t[b..c].iter().map(|s| s.foot_m[1]).fold(f64::MIN, f64::max);
+            Hop { motor_work_j: work, foot_clearance_m: clearance, stance_time_s: (b - a) as f64 * dt }
+        })
+        .collect()
+}
+
+/// What periodic hopping achieved over the evaluated hops.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct HopMetrics {
+    /// Mean positive motor work per evaluated step, J.
+    pub motor_work_per_step_j: f64,
+    /// Lowest foot clearance over the evaluated steps, m.
+    pub min_foot_clearance_m: f64,
+    /// Mean stance time, s.
+    pub stance_time_s: f64,
+    /// Steps evaluated.
+    pub evaluated_steps: usize,
+    /// Eq. 13 + eq. 14 averaged over the evaluated steps: work + 12e3·min(h − ĥ, 0)².
+    pub cost: f64,
+}
+
+/// Minimum foot clearance ĥ_foot of eq. 14, m.
+pub const MIN_FOOT_CLEARANCE_M: f64 = 0.16;
+
+/// Hopping metrics over hops `skip..hops` (paper: 10 hops, the last 6 evaluated).
+pub fn hop_metrics(t: &[TraceSample], hops_wanted: usize, skip: usize) -> Result<HopMetrics, MetricsError> {
+    let all = hops(t);
+    if all.len() < hops_wanted {
+        return Err(MetricsError::TooFewHops { found: all.len(), wanted: hops_wanted });
+    }
+    let eval = &all[skip.min(hops_wanted)..hops_wanted];
+    let n = eval.len().max(1) as f64;
+    let work = eval.iter().map(|h| h.motor_work_j).sum::<f64>() / n;
+    let clearance = eval.iter().map(|h| h.foot_clearance_m).fold(f64::MAX, f64::min);
+    let penalty = eval.iter().map(|h| 12e3 * (h.foot_clearance_m - MIN_FOOT_CLEARANCE_M).min(0.0).powi(2)).sum::<f64>() / n;
+    Ok(HopMetrics {
+        motor_work_per_step_j: work,
+        min_foot_clearance_m: clearance,
+        stance_time_s: eval.iter().map(|h| h.stance_time_s).sum::<f64>() / n,
+        evaluated_steps: eval.len(),
+        cost: work + penalty,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A hand-made jump trace: 10 ms thrust dipping 1 cm, lift-off at 0.39 m, apex 0.49 m,
+    /// touchdown 2 cm behind the start.
+    fn trace() -> Vec<TraceSample> {
+        let mut v = Vec::new();
+        let mut push = |t: f64, phase: u32, contact: u32, x: f64, z: f64| {
+            v.push(TraceSample { t_s: t, phase, contact, base_m: [x, z], foot_m: [x, 0.0], ..Default::default() })
+        };
+        push(0.000, phase::PREPARE, 1, 0.0, 0.40);
+        push(0.001, phase::THRUST, 1, 0.0, 0.40);
+        push(0.002, phase::THRUST, 1, 0.0, 0.39);
+        push(0.003, phase::THRUST, 1, 0.0, 0.42);
+        push(0.004, phase::FLIGHT, 0, 0.0, 0.45);
+        push(0.005, phase::FLIGHT, 0, -0.01, 0.49);
+        push(0.006, phase::FLIGHT, 0, -0.02, 0.44);
+        push(0.007, phase::STOPPING, 1, 0.02, 0.40);
+        v
+    }
+
+    #[test]
+    fn jump_metrics_from_a_hand_made_trace() {
+        let m = jump_metrics(&trace(), [70.0, 70.0]).expect("a thrust");
+        assert!((m.z0_m - 0.40).abs() < 1e-12);
+        assert!((m.z_lo_m - 0.45).abs() < 1e-12);
+        assert!((m.jump_height_m - 0.04).abs() < 1e-12);
+        assert!((m.touchdown_offset_m + 0.02).abs() < 1e-12);
+        assert!((m.countermovement_depth_m - 0.01).abs() < 1e-12);
+        assert!(m.lift_off);
+        assert!((m.t_lift_off_s - 0.003).abs() < 1e-12);
+        assert!((m.cost - (0.3 * 0.02 - 0.04)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn hop_metrics_from_a_hand_made_trace() {
+        // three stances of 2 ticks with 10 W + 5 W positive power (and negative power that
+        // does not count), flights reaching 0.2 m then 0.1 m
+        let mut v = Vec::new();
+        for (k, apex) in [0.2, 0.1, 0.3].iter().enumerate() {
+            for _ in 0..2 {
+                v.push(TraceSample { t_s: v.len() as f64 * 1e-3, phase: phase::STANCE, motor_power_w: [10.0, 5.0], ..Default::default() });
+            }
+            v.push(TraceSample { t_s: v.len() as f64 * 1e-3, phase: phase::HOP_FLIGHT, motor_power_w: [-50.0, 0.0], foot_m: [0.0, *apex], ..Default::default() });
+            let _ = k;
+        }
+        v.push(TraceSample { t_s: v.len() as f64 * 1e-3, phase: phase::STANCE, ..Default::default() });
+        let h = hops(&v);
+        assert_eq!(h.len(), 3);
+        assert!((h[0].motor_work_j - 0.03).abs() < 1e-12);
+        assert_eq!(h[1].foot_clearance_m, 0.1);
+        let m = hop_metrics(&v, 3, 1).expect("enough hops");
+        assert_eq!(m.evaluated_steps, 2);
+        assert_eq!(m.min_foot_clearance_m, 0.1);
+        let penalty = 12e3 * (0.1f64 - 0.16).powi(2) / 2.0;
+        assert!((m.cost - (0.03 + penalty)).abs() < 1e-12, "{}", m.cost);
+        assert!(hop_metrics(&v, 5, 1).is_err());
+    }
+}
