@@ -9,8 +9,8 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use shm_schema::ipc::{IpcError, Services, ipc_err};
 use shm_schema::{
-    Command, CommandKind, Outcome, RejectReason, Rejection, RolloutRequest, SchemaError, Status, TraceHeader,
-    TraceSample,
+    Command, CommandKind, Outcome, RejectReason, Rejection, RolloutRequest, SchemaError, Status,
+    TraceHeader, TraceSample,
 };
 use std::time::{Duration, Instant};
 
@@ -29,7 +29,9 @@ pub enum ClientError {
         waited: Duration,
     },
     /// The daemon stopped publishing its status while we waited for a trace.
-    #[error("the daemon for `{robot}` stopped answering during rollout {request_id} (no status for {silent:?})")]
+    #[error(
+        "the daemon for `{robot}` stopped answering during rollout {request_id} (no status for {silent:?})"
+    )]
     DaemonGone {
         /// The robot.
         robot: String,
@@ -87,12 +89,36 @@ impl DaemonClient {
         shm_schema::ipc::remove_stale_nodes();
         let node = shm_schema::ipc::node(&format!("learner-{robot}-{}", std::process::id()))?;
         let services = Services::open(&node, robot)?;
-        let requests = services.request.publisher_builder().create().map_err(ipc_err("request publisher"))?;
-        let commands = services.command.publisher_builder().create().map_err(ipc_err("command publisher"))?;
-        let traces = services.trace.subscriber_builder().create().map_err(ipc_err("trace subscriber"))?;
-        let status = services.status.subscriber_builder().create().map_err(ipc_err("status subscriber"))?;
-        let wake_daemon = services.daemon_wake.notifier_builder().create().map_err(ipc_err("daemon-wake notifier"))?;
-        let woken = services.client_wake.listener_builder().create().map_err(ipc_err("client-wake listener"))?;
+        let requests = services
+            .request
+            .publisher_builder()
+            .create()
+            .map_err(ipc_err("request publisher"))?;
+        let commands = services
+            .command
+            .publisher_builder()
+            .create()
+            .map_err(ipc_err("command publisher"))?;
+        let traces = services
+            .trace
+            .subscriber_builder()
+            .create()
+            .map_err(ipc_err("trace subscriber"))?;
+        let status = services
+            .status
+            .subscriber_builder()
+            .create()
+            .map_err(ipc_err("status subscriber"))?;
+        let wake_daemon = services
+            .daemon_wake
+            .notifier_builder()
+            .create()
+            .map_err(ipc_err("daemon-wake notifier"))?;
+        let woken = services
+            .client_wake
+            .listener_builder()
+            .create()
+            .map_err(ipc_err("client-wake listener"))?;
         // distinct ids per client process, so that two learners never confuse their traces
         let next_id = (u64::from(std::process::id()) << 32) | 1;
         Ok(Self {
@@ -142,7 +168,10 @@ impl DaemonClient {
                 return Ok(s);
             }
             if start.elapsed() >= timeout {
-                return Err(ClientError::NoDaemon { robot: self.robot.clone(), waited: timeout });
+                return Err(ClientError::NoDaemon {
+                    robot: self.robot.clone(),
+                    waited: timeout,
+                });
             }
             std::thread::sleep(Duration::from_millis(10));
         }
@@ -150,8 +179,12 @@ impl DaemonClient {
 
     /// Sends a command.
     pub fn command(&self, kind: CommandKind) -> Result<(), ClientError> {
-        self.commands.send_copy(Command::new(kind)).map_err(ipc_err("send a command"))?;
-        self.wake_daemon.notify().map_err(ipc_err("wake the daemon"))?;
+        self.commands
+            .send_copy(Command::new(kind))
+            .map_err(ipc_err("send a command"))?;
+        self.wake_daemon
+            .notify()
+            .map_err(ipc_err("wake the daemon"))?;
         Ok(())
     }
 
@@ -164,11 +197,19 @@ impl DaemonClient {
 
     /// Sends `request` (its id is replaced by a fresh one) and waits up to `timeout` for its
     /// trace. Traces of other requests (another client's) are skipped.
-    pub fn rollout(&mut self, mut request: RolloutRequest, timeout: Duration) -> Result<Trace, ClientError> {
+    pub fn rollout(
+        &mut self,
+        mut request: RolloutRequest,
+        timeout: Duration,
+    ) -> Result<Trace, ClientError> {
         request.request_id = self.next_request_id();
         let id = request.request_id;
-        self.requests.send_copy(request).map_err(ipc_err("send a request"))?;
-        self.wake_daemon.notify().map_err(ipc_err("wake the daemon"))?;
+        self.requests
+            .send_copy(request)
+            .map_err(ipc_err("send a request"))?;
+        self.wake_daemon
+            .notify()
+            .map_err(ipc_err("wake the daemon"))?;
         let start = Instant::now();
         loop {
             while let Some(s) = self.traces.receive().map_err(ipc_err("receive a trace"))? {
@@ -176,22 +217,40 @@ impl DaemonClient {
                 if h.request_id != id {
                     continue;
                 }
-                let (outcome, reason) = h.validate(s.payload().len()).map_err(ClientError::Schema)?;
-                let rejection = (reason != RejectReason::None).then_some(Rejection { reason, detail: h.reason_detail });
-                return Ok(Trace { header: h, outcome, rejection, samples: s.payload().to_vec() });
+                let (outcome, reason) =
+                    h.validate(s.payload().len()).map_err(ClientError::Schema)?;
+                let rejection = (reason != RejectReason::None).then_some(Rejection {
+                    reason,
+                    detail: h.reason_detail,
+                });
+                return Ok(Trace {
+                    header: h,
+                    outcome,
+                    rejection,
+                    samples: s.payload().to_vec(),
+                });
             }
             self.poll_status()?;
             if let Some((_, at)) = self.last_status {
                 let silent = at.elapsed();
                 if silent > self.silence_limit && start.elapsed() > self.silence_limit {
-                    return Err(ClientError::DaemonGone { robot: self.robot.clone(), request_id: id, silent });
+                    return Err(ClientError::DaemonGone {
+                        robot: self.robot.clone(),
+                        request_id: id,
+                        silent,
+                    });
                 }
             }
             let waited = start.elapsed();
             if waited >= timeout {
-                return Err(ClientError::Timeout { request_id: id, waited });
+                return Err(ClientError::Timeout {
+                    request_id: id,
+                    waited,
+                });
             }
-            let _ = self.woken.timed_wait(|_| {}, Duration::from_millis(5).min(timeout - waited));
+            let _ = self
+                .woken
+                .timed_wait(|_| {}, Duration::from_millis(5).min(timeout - waited));
         }
     }
 }

@@ -13,7 +13,10 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 #[derive(Parser)]
-#[command(version, about = "Reinforcement learning of single-legged locomotion (PI²)")]
+#[command(
+    version,
+    about = "Reinforcement learning of single-legged locomotion (PI²)"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Cmd,
@@ -45,11 +48,16 @@ enum Cmd {
 }
 
 /// Connects to the robot's daemon, starting a simulated one if none answers.
-fn connect(robot: &str, model: Option<&std::path::Path>) -> anyhow::Result<(DaemonClient, Option<SpawnedDaemon>)> {
+fn connect(
+    robot: &str,
+    model: Option<&std::path::Path>,
+) -> anyhow::Result<(DaemonClient, Option<SpawnedDaemon>)> {
     let mut client = DaemonClient::connect(robot)?;
     if client.wait_for_daemon(Duration::from_millis(400)).is_ok() {
         if model.is_some() {
-            eprintln!("learner: a daemon already serves `{robot}`; --model applies only to a daemon this command starts");
+            eprintln!(
+                "learner: a daemon already serves `{robot}`; --model applies only to a daemon this command starts"
+            );
         }
         return Ok((client, None));
     }
@@ -57,7 +65,9 @@ fn connect(robot: &str, model: Option<&std::path::Path>) -> anyhow::Result<(Daem
     let status = client.wait_for_daemon(Duration::from_secs(15));
     if status.is_err() {
         if !daemon.is_running() {
-            bail!("the rt-daemon this command started for `{robot}` exited at once (run it by hand to see why)");
+            bail!(
+                "the rt-daemon this command started for `{robot}` exited at once (run it by hand to see why)"
+            );
         }
         status?;
     }
@@ -66,9 +76,20 @@ fn connect(robot: &str, model: Option<&std::path::Path>) -> anyhow::Result<(Daem
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Cmd::Eval { task, policy, robot, model, json, timeout_s } => {
-            let task = task_from_name(&task)
-                .ok_or_else(|| anyhow::anyhow!("--task: unknown task `{task}` (expected vertical-jump, long-jump or hop)"))?;
+        Cmd::Eval {
+            task,
+            policy,
+            robot,
+            model,
+            json,
+            timeout_s,
+        } => {
+            let task = task_from_name(&task).ok_or_else(|| {
+                anyhow::anyhow!(
+                    "--task: unknown task `{task}` (expected vertical-jump, long-jump or hop)"
+                )
+            })?;
+            let policy_path = policy.clone();
             let policy = match &policy {
                 Some(p) => {
                     let f = PolicyFile::load(p)?;
@@ -92,18 +113,28 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let trace = client.rollout(request, Duration::from_secs_f64(timeout_s))?;
             match trace.outcome {
                 Outcome::Rejected => {
-                    let why = trace.rejection.map_or_else(|| "no reason given".to_string(), |r| r.to_string());
-                    let src = policy_source(&cli_policy_path(&policy));
+                    let why = trace
+                        .rejection
+                        .map_or_else(|| "no reason given".to_string(), |r| r.to_string());
+                    let src = policy_path
+                        .as_ref()
+                        .map(|p| format!(" in {}", p.display()))
+                        .unwrap_or_default();
                     bail!("the daemon rejected the policy{src}: {why}");
                 }
                 Outcome::Aborted => {
-                    bail!("the rollout was aborted after {} samples (faults {:#x})", trace.samples.len(), trace.header.faults)
+                    bail!(
+                        "the rollout was aborted after {} samples (faults {:#x})",
+                        trace.samples.len(),
+                        trace.header.faults
+                    )
                 }
                 Outcome::Completed => {}
             }
             let value = match task {
                 Task::VerticalJump | Task::LongJump => {
-                    let m = jump_metrics(&trace.samples, [70.0, 70.0]).context("computing the jump's metrics")?;
+                    let m = jump_metrics(&trace.samples, [70.0, 70.0])
+                        .context("computing the jump's metrics")?;
                     let mut v = serde_json::to_value(m)?;
                     v["task"] = task.name().into();
                     v["samples"] = trace.samples.len().into();
@@ -111,10 +142,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
                 Task::Hop => {
                     let hops = shm_schema::TaskSettings::for_task(Task::Hop).hops as usize;
-                    let m = hop_metrics(&trace.samples, hops, hops.saturating_sub(6)).context("computing the hops' metrics")?;
+                    let m = hop_metrics(&trace.samples, hops, hops.saturating_sub(6))
+                        .context("computing the hops' metrics")?;
                     let mut v = serde_json::to_value(m)?;
                     v["task"] = task.name().into();
-                    v["l_td_m"] = policy.parameters.first().copied().unwrap_or(f64::NAN).into();
+                    v["l_td_m"] = policy
+                        .parameters
+                        .first()
+                        .copied()
+                        .unwrap_or(f64::NAN)
+                        .into();
                     v["samples"] = trace.samples.len().into();
                     v
                 }
@@ -127,14 +164,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
     }
     Ok(())
-}
-
-fn cli_policy_path(_p: &PolicyFile) -> Option<PathBuf> {
-    None
-}
-
-fn policy_source(p: &Option<PathBuf>) -> String {
-    p.as_ref().map(|p| format!(" ({})", p.display())).unwrap_or_default()
 }
 
 fn main() -> ExitCode {

@@ -57,12 +57,16 @@ pub enum MetricsError {
 
 /// Spring energy ½·T²/c of both joints, J.
 fn spring_energy(s: &TraceSample, stiffness: [f64; 2]) -> f64 {
-    0.5 * (s.spring_torque_nm[0].powi(2) / stiffness[0] + s.spring_torque_nm[1].powi(2) / stiffness[1])
+    0.5 * (s.spring_torque_nm[0].powi(2) / stiffness[0]
+        + s.spring_torque_nm[1].powi(2) / stiffness[1])
 }
 
 /// Jump metrics; `stiffness` are the SEA springs (Nm/rad) for the stored-energy figure.
 pub fn jump_metrics(t: &[TraceSample], stiffness: [f64; 2]) -> Result<JumpMetrics, MetricsError> {
-    let start = t.iter().position(|s| s.phase == phase::THRUST).ok_or(MetricsError::NoThrust)?;
+    let start = t
+        .iter()
+        .position(|s| s.phase == phase::THRUST)
+        .ok_or(MetricsError::NoThrust)?;
     let (x0, z0, t0) = (t[start].base_m[0], t[start].base_m[1], t[start].t_s);
     let lo = (start..t.len()).find(|&i| t[i].contact == 0);
     let min_z = t[start..lo.unwrap_or(t.len())]
@@ -70,8 +74,10 @@ pub fn jump_metrics(t: &[TraceSample], stiffness: [f64; 2]) -> Result<JumpMetric
         .filter(|s| s.phase == phase::THRUST)
         .map(|s| s.base_m[1])
         .fold(z0, f64::min);
-    let peak_spring_energy_j =
-        t[start..lo.unwrap_or(t.len())].iter().map(|s| spring_energy(s, stiffness)).fold(0.0, f64::max);
+    let peak_spring_energy_j = t[start..lo.unwrap_or(t.len())]
+        .iter()
+        .map(|s| spring_energy(s, stiffness))
+        .fold(0.0, f64::max);
     let Some(lo) = lo else {
         let dx = x0 - t.last().map_or(x0, |s| s.base_m[0]);
         return Ok(JumpMetrics {
@@ -88,7 +94,9 @@ pub fn jump_metrics(t: &[TraceSample], stiffness: [f64; 2]) -> Result<JumpMetric
             cost: 0.3 * dx.abs(),
         });
     };
-    let td = (lo..t.len()).find(|&i| t[i].phase == phase::STOPPING).unwrap_or(t.len() - 1);
+    let td = (lo..t.len())
+        .find(|&i| t[i].phase == phase::STOPPING)
+        .unwrap_or(t.len() - 1);
     let z_lo = t[lo].base_m[1];
     let z_ap = t[lo..=td].iter().map(|s| s.base_m[1]).fold(z_lo, f64::max);
     let dz = z_ap - z_lo;
@@ -126,7 +134,9 @@ pub fn hops(t: &[TraceSample]) -> Vec<Hop> {
     let mut i = 0;
     while i < t.len() {
         if t[i].phase == phase::STANCE {
-            let j = (i..t.len()).find(|&j| t[j].phase != phase::STANCE).unwrap_or(t.len());
+            let j = (i..t.len())
+                .find(|&j| t[j].phase != phase::STANCE)
+                .unwrap_or(t.len());
             stances.push((i, j));
             i = j;
         } else {
@@ -137,10 +147,22 @@ pub fn hops(t: &[TraceSample]) -> Vec<Hop> {
         .windows(2)
         .map(|w| {
             let ((a, b), (c, _)) = (w[0], w[1]);
-            let dt = if b > a + 1 { t[a + 1].t_s - t[a].t_s } else { 1e-3 };
-            let work = t[a..b].iter().map(|s| s.motor_power_w[0].max(0.0) + s.motor_power_w[1].max(0.0)).sum::<f64>() * dt;
+            let dt = if b > a + 1 {
+                t[a + 1].t_s - t[a].t_s
+            } else {
+                1e-3
+            };
+            let work = t[a..b]
+                .iter()
+                .map(|s| s.motor_power_w[0].max(0.0) + s.motor_power_w[1].max(0.0))
+                .sum::<f64>()
+                * dt;
             let clearance = t[b..c].iter().map(|s| s.foot_m[1]).fold(f64::MIN, f64::max);
-            Hop { motor_work_j: work, foot_clearance_m: clearance, stance_time_s: (b - a) as f64 * dt }
+            Hop {
+                motor_work_j: work,
+                foot_clearance_m: clearance,
+                stance_time_s: (b - a) as f64 * dt,
+            }
         })
         .collect()
 }
@@ -164,16 +186,30 @@ pub struct HopMetrics {
 pub const MIN_FOOT_CLEARANCE_M: f64 = 0.16;
 
 /// Hopping metrics over hops `skip..hops` (paper: 10 hops, the last 6 evaluated).
-pub fn hop_metrics(t: &[TraceSample], hops_wanted: usize, skip: usize) -> Result<HopMetrics, MetricsError> {
+pub fn hop_metrics(
+    t: &[TraceSample],
+    hops_wanted: usize,
+    skip: usize,
+) -> Result<HopMetrics, MetricsError> {
     let all = hops(t);
     if all.len() < hops_wanted {
-        return Err(MetricsError::TooFewHops { found: all.len(), wanted: hops_wanted });
+        return Err(MetricsError::TooFewHops {
+            found: all.len(),
+            wanted: hops_wanted,
+        });
     }
     let eval = &all[skip.min(hops_wanted)..hops_wanted];
     let n = eval.len().max(1) as f64;
     let work = eval.iter().map(|h| h.motor_work_j).sum::<f64>() / n;
-    let clearance = eval.iter().map(|h| h.foot_clearance_m).fold(f64::MAX, f64::min);
-    let penalty = eval.iter().map(|h| 12e3 * (h.foot_clearance_m - MIN_FOOT_CLEARANCE_M).min(0.0).powi(2)).sum::<f64>() / n;
+    let clearance = eval
+        .iter()
+        .map(|h| h.foot_clearance_m)
+        .fold(f64::MAX, f64::min);
+    let penalty = eval
+        .iter()
+        .map(|h| 12e3 * (h.foot_clearance_m - MIN_FOOT_CLEARANCE_M).min(0.0).powi(2))
+        .sum::<f64>()
+        / n;
     Ok(HopMetrics {
         motor_work_per_step_j: work,
         min_foot_clearance_m: clearance,
@@ -192,7 +228,14 @@ mod tests {
     fn trace() -> Vec<TraceSample> {
         let mut v = Vec::new();
         let mut push = |t: f64, phase: u32, contact: u32, x: f64, z: f64| {
-            v.push(TraceSample { t_s: t, phase, contact, base_m: [x, z], foot_m: [x, 0.0], ..Default::default() })
+            v.push(TraceSample {
+                t_s: t,
+                phase,
+                contact,
+                base_m: [x, z],
+                foot_m: [x, 0.0],
+                ..Default::default()
+            })
         };
         push(0.000, phase::PREPARE, 1, 0.0, 0.40);
         push(0.001, phase::THRUST, 1, 0.0, 0.40);
@@ -225,12 +268,27 @@ mod tests {
         let mut v = Vec::new();
         for (k, apex) in [0.2, 0.1, 0.3].iter().enumerate() {
             for _ in 0..2 {
-                v.push(TraceSample { t_s: v.len() as f64 * 1e-3, phase: phase::STANCE, motor_power_w: [10.0, 5.0], ..Default::default() });
+                v.push(TraceSample {
+                    t_s: v.len() as f64 * 1e-3,
+                    phase: phase::STANCE,
+                    motor_power_w: [10.0, 5.0],
+                    ..Default::default()
+                });
             }
-            v.push(TraceSample { t_s: v.len() as f64 * 1e-3, phase: phase::HOP_FLIGHT, motor_power_w: [-50.0, 0.0], foot_m: [0.0, *apex], ..Default::default() });
+            v.push(TraceSample {
+                t_s: v.len() as f64 * 1e-3,
+                phase: phase::HOP_FLIGHT,
+                motor_power_w: [-50.0, 0.0],
+                foot_m: [0.0, *apex],
+                ..Default::default()
+            });
             let _ = k;
         }
-        v.push(TraceSample { t_s: v.len() as f64 * 1e-3, phase: phase::STANCE, ..Default::default() });
+        v.push(TraceSample {
+            t_s: v.len() as f64 * 1e-3,
+            phase: phase::STANCE,
+            ..Default::default()
+        });
         let h = hops(&v);
         assert_eq!(h.len(), 3);
         assert!((h[0].motor_work_j - 0.03).abs() < 1e-12);

@@ -33,7 +33,9 @@ pub enum PolicyFileError {
         message: String,
     },
     /// The task is unknown.
-    #[error("{path}: field `task`: unknown task `{task}` (expected vertical-jump, long-jump or hop)")]
+    #[error(
+        "{path}: field `task`: unknown task `{task}` (expected vertical-jump, long-jump or hop)"
+    )]
     UnknownTask {
         /// The file.
         path: PathBuf,
@@ -76,30 +78,51 @@ pub struct PolicyFile {
 
 /// The task of a command-line or file name.
 pub fn task_from_name(name: &str) -> Option<Task> {
-    [Task::VerticalJump, Task::LongJump, Task::Hop].into_iter().find(|t| t.name() == name)
+    [Task::VerticalJump, Task::LongJump, Task::Hop]
+        .into_iter()
+        .find(|t| t.name() == name)
 }
 
 impl PolicyFile {
     /// Reads a policy file (`.json` as JSON, anything else as TOML).
     pub fn load(path: &Path) -> Result<Self, PolicyFileError> {
-        let text = std::fs::read_to_string(path).map_err(|source| PolicyFileError::Read { path: path.into(), source })?;
-        let parse = |message: String| PolicyFileError::Parse { path: path.into(), message };
+        let text = std::fs::read_to_string(path).map_err(|source| PolicyFileError::Read {
+            path: path.into(),
+            source,
+        })?;
+        let parse = |message: String| PolicyFileError::Parse {
+            path: path.into(),
+            message,
+        };
         let raw: PolicyToml = if path.extension().is_some_and(|e| e == "json") {
             serde_json::from_str(&text).map_err(|e| parse(e.to_string()))?
         } else {
             toml::from_str(&text).map_err(|e| parse(e.to_string()))?
         };
         let _ = raw.provenance;
-        let task = task_from_name(&raw.task).ok_or_else(|| PolicyFileError::UnknownTask { path: path.into(), task: raw.task.clone() })?;
-        Ok(Self { task, parameters: raw.parameters, description: raw.description })
+        let task = task_from_name(&raw.task).ok_or_else(|| PolicyFileError::UnknownTask {
+            path: path.into(),
+            task: raw.task.clone(),
+        })?;
+        Ok(Self {
+            task,
+            parameters: raw.parameters,
+            description: raw.description,
+        })
     }
 
     /// The hand-made initial policy of `task`.
     pub fn initial(task: Task) -> Self {
         let parameters = match task {
-            Task::VerticalJump | Task::LongJump => controller_core::jump::INITIAL_JUMP_THETA.to_vec(),
+            Task::VerticalJump | Task::LongJump => {
+                controller_core::jump::INITIAL_JUMP_THETA.to_vec()
+            }
             Task::Hop => controller_core::hop::INITIAL_HOP_THETA.to_vec(),
         };
-        Self { task, parameters, description: Some("hand-made initial policy".into()) }
+        Self {
+            task,
+            parameters,
+            description: Some("hand-made initial policy".into()),
+        }
     }
 }

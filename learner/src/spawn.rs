@@ -10,7 +10,9 @@ use std::time::{Duration, Instant};
 #[derive(Debug, thiserror::Error)]
 pub enum SpawnError {
     /// No `rt-daemon` binary was found.
-    #[error("cannot find the rt-daemon binary (looked at $RT_DAEMON, next to this program, and on PATH); build it with `cargo build -p rt-daemon`")]
+    #[error(
+        "cannot find the rt-daemon binary (looked at $RT_DAEMON, next to this program, and on PATH); build it with `cargo build -p rt-daemon`"
+    )]
     NotFound,
     /// It could not be started.
     #[error("cannot start {path}: {source}")]
@@ -41,7 +43,9 @@ pub fn find_daemon() -> Option<PathBuf> {
         }
     }
     std::env::var_os("PATH").and_then(|paths| {
-        std::env::split_paths(&paths).map(|p| p.join("rt-daemon")).find(|p| p.is_file())
+        std::env::split_paths(&paths)
+            .map(|p| p.join("rt-daemon"))
+            .find(|p| p.is_file())
     })
 }
 
@@ -50,12 +54,24 @@ impl SpawnedDaemon {
     pub fn start(robot: &str, model: Option<&Path>) -> Result<Self, SpawnError> {
         let path = find_daemon().ok_or(SpawnError::NotFound)?;
         let mut cmd = Command::new(&path);
-        cmd.args(["run", "--backend", "sim", "--clock", "freerun", "--robot", robot]);
+        cmd.args([
+            "run",
+            "--backend",
+            "sim",
+            "--clock",
+            "freerun",
+            "--robot",
+            robot,
+        ]);
         if let Some(m) = model {
             cmd.arg("--model").arg(m);
         }
-        cmd.stdin(Stdio::null()).stdout(Stdio::null()).stderr(Stdio::null());
-        let child = cmd.spawn().map_err(|source| SpawnError::Start { path, source })?;
+        cmd.stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null());
+        let child = cmd
+            .spawn()
+            .map_err(|source| SpawnError::Start { path, source })?;
         Ok(Self { child })
     }
 

@@ -164,7 +164,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             if json {
                 println!(
                     "{{\"cycles\": {}, \"min_us\": {:.3}, \"avg_us\": {:.3}, \"p99_us\": {:.3}, \"p999_us\": {:.3}, \
-                     \"max_us\": {:.3}, \"overruns\": {}, \"allocations_in_loop\": {}, \"minor_faults_in_loop\": {}, \
+                     \"max_us\": {:.3}, \"overruns\": {}, \"missed_periods\": {}, \"allocations_in_loop\": {}, \"minor_faults_in_loop\": {}, \
                      \"compute_max_us\": {:.3}, \"sched_fifo\": {}}}",
                     r.cycles,
                     s.latency_min_us,
@@ -173,6 +173,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     s.latency_p999_us,
                     s.latency_max_us,
                     s.overruns,
+                    s.missed_periods,
                     r.allocations_in_loop,
                     r.minor_faults_in_loop,
                     s.compute_max_us,

@@ -41,8 +41,10 @@ impl Mode {
 pub struct LoopStats {
     /// Cycles run.
     pub cycles: u64,
-    /// Cycles that missed their deadline (realtime clock only).
+    /// Cycles that woke a whole period or more late (realtime clock only).
     pub overruns: u64,
+    /// Periods skipped because of those late cycles (the loop never catches up in a burst).
+    pub missed_periods: u64,
     /// Wake-up latency (actual − planned), µs: minimum, mean, 99th and 99.9th percentile,
     /// maximum (realtime clock only; zeros in freerun).
     pub latency_min_us: f64,
@@ -101,5 +103,5 @@ impl Status {
     }
 }
 
-const _: () = assert!(core::mem::size_of::<LoopStats>() == 64);
-const _: () = assert!(core::mem::size_of::<Status>() == 48 + 64);
+const _: () = assert!(core::mem::size_of::<LoopStats>() == 72);
+const _: () = assert!(core::mem::size_of::<Status>() == 48 + 72);

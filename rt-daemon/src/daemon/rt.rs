@@ -7,8 +7,9 @@
 //! no lock, no logging, no iceoryx2; the only syscalls are the sleep, the backend's I/O, and a
 //! futex wake of the I/O thread when a trace is ready.
 //!
-//! Overruns follow ros2_control's policy: count them and skip the missed periods, so the loop
-//! never drifts and never tries to catch up with a burst of cycles.
+//! Overruns follow ros2_control's policy: a cycle that wakes a whole period late counts as one
+//! overrun, the periods it missed are skipped (and counted apart), so the loop never drifts
+//! and never tries to catch up with a burst of cycles.
 
 use super::executor::{Executor, TickOutcome};
 use super::handoff::{CommandFlags, Mailbox, TraceGuard, TraceSlot};
@@ -161,7 +162,7 @@ pub fn rt_loop<B: Backend>(
                 shared.stats.record_latency(now.saturating_sub(next));
                 if now >= next + PERIOD_NS {
                     let missed = (now - next) / PERIOD_NS;
-                    shared.stats.record_overruns(missed);
+                    shared.stats.record_overrun(missed);
                     next += missed * PERIOD_NS;
                 }
                 next += PERIOD_NS;

@@ -13,6 +13,7 @@ pub const BUCKETS_US: usize = 10_000;
 pub struct SharedStats {
     cycles: AtomicU64,
     overruns: AtomicU64,
+    missed_periods: AtomicU64,
     latency_sum_ns: AtomicU64,
     latency_min_ns: AtomicU64,
     latency_max_ns: AtomicU64,
@@ -26,6 +27,7 @@ impl Default for SharedStats {
         Self {
             cycles: AtomicU64::new(0),
             overruns: AtomicU64::new(0),
+            missed_periods: AtomicU64::new(0),
             latency_sum_ns: AtomicU64::new(0),
             latency_min_ns: AtomicU64::new(u64::MAX),
             latency_max_ns: AtomicU64::new(0),
@@ -53,9 +55,10 @@ impl SharedStats {
         self.compute_max_ns.fetch_max(compute_ns, Ordering::Relaxed);
     }
 
-    /// RT side: `n` deadlines missed.
-    pub fn record_overruns(&self, n: u64) {
-        self.overruns.fetch_add(n, Ordering::Relaxed);
+    /// RT side: one cycle woke late, and `missed` periods are skipped.
+    pub fn record_overrun(&self, missed: u64) {
+        self.overruns.fetch_add(1, Ordering::Relaxed);
+        self.missed_periods.fetch_add(missed, Ordering::Relaxed);
     }
 
     /// Cycles so far (the heartbeat).
@@ -79,6 +82,7 @@ impl SharedStats {
         LoopStats {
             cycles: self.cycles(),
             overruns: self.overruns.load(Ordering::Relaxed),
+            missed_periods: self.missed_periods.load(Ordering::Relaxed),
             latency_min_us: min,
             latency_avg_us: avg,
             latency_p99_us: self.percentile(n, 0.99).min(max),

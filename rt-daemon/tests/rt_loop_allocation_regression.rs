@@ -1,0 +1,114 @@
+//! The RT loop allocates nothing after start and takes no minor page fault in steady state:
+//! this test binary installs the counting allocator, runs the loop in process (freerun) through
+//! rollouts of all three tasks, a stop, a reset and an enable, and reads the counters. Guards
+//! against a `Vec`, a `format!` or a lazily grown buffer slipping into the loop.
+
+use rt_daemon::alloc_count::{CountingAlloc, watched_allocations};
+use rt_daemon::backend::SimBackend;
+use rt_daemon::daemon::executor::{Executor, RobotParams};
+use rt_daemon::daemon::handoff::CommandFlags;
+use rt_daemon::daemon::rt::{Clock, LoopLimits, Shared, rt_loop};
+use rt_daemon::sim::model::Model;
+use rt_daemon::sim::{SimOptions, Simulator};
+use shm_schema::{Mode, Outcome, RolloutRequest, Task};
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+#[global_allocator]
+static ALLOCATOR: CountingAlloc = CountingAlloc;
+
+#[test]
+fn the_loop_allocates_nothing_and_takes_no_page_faults() {
+    // first, the counter can see an allocation at all
+    let seen = watched_allocations();
+    rt_daemon::alloc_count::watch_this_thread(true);
+    let v: Vec<u64> = std::hint::black_box(Vec::with_capacity(16));
+    rt_daemon::alloc_count::watch_this_thread(false);
+    drop(v);
+    assert_eq!(
+        watched_allocations() - seen,
+        1,
+        "the counting allocator does not count"
+    );
+
+    let shared = Arc::new(Shared::new(shm_schema::MAX_TRACE_SAMPLES));
+    let model = Model::default_model();
+    let options = SimOptions::for_model(&model);
+    let backend = SimBackend::new(Simulator::new(model, options, Default::default()));
+    let before = watched_allocations();
+    let rt_shared = Arc::clone(&shared);
+    let rt = std::thread::Builder::new()
+        .stack_size(1 << 20)
+        .spawn(move || {
+            let mut exec = Executor::new(backend, RobotParams::default(), 30_000);
+            rt_loop(
+                &mut exec,
+                &rt_shared,
+                Clock::Freerun,
+                LoopLimits {
+                    max_cycles: None,
+                    warmup_cycles: 2000,
+                },
+            );
+        })
+        .expect("a thread");
+    let _ = shared.rt_thread.set(rt.thread().clone());
+
+    let run = |task: Task| -> (Outcome, u32) {
+        let params = match task {
+            Task::Hop => controller_core::hop::INITIAL_HOP_THETA.to_vec(),
+            _ => controller_core::jump::INITIAL_JUMP_THETA.to_vec(),
+        };
+        let req = RolloutRequest::new(task, 7, &params)
+            .validate()
+            .expect("valid");
+        assert!(shared.mailbox.post(&req));
+        shared.wake_rt();
+        let start = Instant::now();
+        loop {
+            if let Some(mut g) = shared.trace.begin_read() {
+                let (h, _) = g.data();
+                return (
+                    Outcome::from_code(h.outcome).expect("an outcome"),
+                    h.sample_count,
+                );
+            }
+            assert!(start.elapsed() < Duration::from_secs(60), "no trace");
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    };
+    for task in [
+        Task::VerticalJump,
+        Task::Hop,
+        Task::LongJump,
+        Task::VerticalJump,
+    ] {
+        let (outcome, n) = run(task);
+        assert_eq!(outcome, Outcome::Completed, "{task:?}");
+        assert!(n > 500);
+    }
+    // commands are handled in the loop too
+    shared.commands.raise(CommandFlags::STOP);
+    shared.wake_rt();
+    std::thread::sleep(Duration::from_millis(50));
+    assert_eq!(shared.mode(), Mode::Stopped);
+    shared
+        .commands
+        .raise(CommandFlags::RESET | CommandFlags::ENABLE);
+    shared.wake_rt();
+    std::thread::sleep(Duration::from_millis(50));
+    assert_eq!(shared.mode(), Mode::Idle);
+    let (outcome, _) = run(Task::Hop);
+    assert_eq!(outcome, Outcome::Completed);
+
+    shared.shutdown.store(true, Ordering::Release);
+    shared.wake_rt();
+    rt.join().expect("the RT thread");
+    assert_eq!(watched_allocations() - before, 0, "the RT loop allocated");
+    assert_eq!(
+        shared.steady_minor_faults.load(Ordering::Relaxed),
+        0,
+        "minor page faults in steady state"
+    );
+}

@@ -1,0 +1,120 @@
+//! A daemon in freerun serves `learner eval` for all three tasks over iceoryx2, and the traces
+//! arrive complete: the sample count matches, time is monotonic, every value is finite.
+
+use shm_schema::{Outcome, RolloutRequest, Task};
+use std::time::Duration;
+use tests::{Daemon, learner, unique_robot};
+
+#[test]
+fn learner_eval_serves_all_three_tasks() {
+    let robot = unique_robot("eval");
+    let _daemon = Daemon::start(&robot, "freerun");
+    for (task, keys) in [
+        (
+            "vertical-jump",
+            &[
+                "jump_height_m",
+                "touchdown_offset_m",
+                "countermovement_depth_m",
+                "lift_off",
+                "cost",
+            ][..],
+        ),
+        (
+            "long-jump",
+            &[
+                "jump_height_m",
+                "touchdown_offset_m",
+                "countermovement_depth_m",
+                "lift_off",
+                "cost",
+            ][..],
+        ),
+        (
+            "hop",
+            &[
+                "motor_work_per_step_j",
+                "min_foot_clearance_m",
+                "l_td_m",
+                "cost",
+            ][..],
+        ),
+    ] {
+        let (ok, stdout, stderr) = learner(&["eval", "--task", task, "--robot", &robot, "--json"]);
+        assert!(ok, "learner eval --task {task} failed: {stderr}");
+        let v: serde_json::Value =
+            serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("{task}: {e}: {stdout}"));
+        for k in keys {
+            assert!(!v[*k].is_null(), "{task}: no `{k}` in {v}");
+        }
+        if task == "vertical-jump" {
+            assert!(v["jump_height_m"].as_f64().expect("a number") > 0.02, "{v}");
+            assert_eq!(v["lift_off"], true);
+        }
+        if task == "hop" {
+            assert!(
+                v["min_foot_clearance_m"].as_f64().expect("a number") > 0.05,
+                "{v}"
+            );
+        }
+    }
+}
+
+#[test]
+fn traces_arrive_complete() {
+    let robot = unique_robot("trace");
+    let daemon = Daemon::start(&robot, "freerun");
+    let mut client = daemon.client();
+    for task in [Task::VerticalJump, Task::LongJump, Task::Hop] {
+        let params = learner::policy_file::PolicyFile::initial(task).parameters;
+        let trace = client
+            .rollout(
+                RolloutRequest::new(task, 0, &params),
+                Duration::from_secs(30),
+            )
+            .expect("a trace");
+        assert_eq!(trace.outcome, Outcome::Completed, "{task:?}");
+        assert_eq!(trace.header.sample_count as usize, trace.samples.len());
+        assert!(
+            trace.samples.len() > 500,
+            "{task:?}: only {} samples",
+            trace.samples.len()
+        );
+        assert_eq!(trace.header.task, task as u32);
+        assert!(
+            trace.samples.windows(2).all(|w| w[1].t_s > w[0].t_s),
+            "{task:?}: time not monotonic"
+        );
+        assert!((trace.samples[1].t_s - trace.samples[0].t_s - trace.header.dt_s).abs() < 1e-9);
+        assert!(
+            trace.samples.iter().all(|s| s.is_finite()),
+            "{task:?}: a non-finite sample"
+        );
+    }
+    let status = client.status().expect("status").expect("a status");
+    assert!(status.rollouts >= 3);
+}
+
+#[test]
+fn learner_starts_a_simulated_daemon_when_none_answers_and_stops_it() {
+    let robot = unique_robot("auto");
+    let (ok, stdout, stderr) = learner(&[
+        "eval",
+        "--task",
+        "vertical-jump",
+        "--robot",
+        &robot,
+        "--json",
+    ]);
+    assert!(ok, "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(stdout.trim()).expect("JSON");
+    assert!(v["jump_height_m"].as_f64().expect("a number") > 0.02);
+    // the daemon it started is gone: no status arrives any more
+    let mut client = learner::client::DaemonClient::connect(&robot).expect("services");
+    std::thread::sleep(Duration::from_millis(300));
+    let _ = client.status();
+    assert!(
+        client.wait_for_daemon(Duration::from_millis(500)).is_err(),
+        "the learner left its daemon running"
+    );
+}
