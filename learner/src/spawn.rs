@@ -27,6 +27,7 @@ pub enum SpawnError {
 /// A daemon this process started.
 pub struct SpawnedDaemon {
     child: Child,
+    log: PathBuf,
 }
 
 /// Where `rt-daemon` is: `$RT_DAEMON`, next to the current executable (cargo puts the
@@ -66,13 +67,17 @@ impl SpawnedDaemon {
         if let Some(m) = model {
             cmd.arg("--model").arg(m);
         }
-        cmd.stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::null());
-        let child = cmd
-            .spawn()
-            .map_err(|source| SpawnError::Start { path, source })?;
-        Ok(Self { child })
+        // its messages go to a log file (a pipe nobody reads could fill up and block it)
+        let log = std::env::temp_dir().join(format!("rt-daemon-{robot}-{}.log", std::process::id()));
+        let stderr = std::fs::File::create(&log).map(Stdio::from).unwrap_or_else(|_| Stdio::null());
+        cmd.stdin(Stdio::null()).stdout(Stdio::null()).stderr(stderr);
+        let child = cmd.spawn().map_err(|source| SpawnError::Start { path, source })?;
+        Ok(Self { child, log })
+    }
+
+    /// What the daemon printed so far.
+    pub fn messages(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
     }
 
     /// The child's pid.
@@ -107,5 +112,6 @@ impl SpawnedDaemon {
 impl Drop for SpawnedDaemon {
     fn drop(&mut self) {
         self.stop(Duration::from_secs(3));
+        let _ = std::fs::remove_file(&self.log);
     }
 }

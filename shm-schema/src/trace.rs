@@ -61,6 +61,9 @@ pub struct TraceHeader {
     pub task: u32,
     /// Reserved, zero.
     pub reserved: u32,
+    /// Wall time the RT thread spent on the rollout, from its start to its last tick, ns
+    /// (in freerun: the rollout's compute; the rest of a round trip is IPC).
+    pub rollout_wall_ns: u64,
 }
 
 impl Default for TraceHeader {
@@ -76,6 +79,7 @@ impl Default for TraceHeader {
             dt_s: 1e-3,
             task: 0,
             reserved: 0,
+            rollout_wall_ns: 0,
         }
     }
 }
@@ -164,7 +168,7 @@ impl TraceSample {
     }
 }
 
-const _: () = assert!(core::mem::size_of::<TraceHeader>() == 48);
+const _: () = assert!(core::mem::size_of::<TraceHeader>() == 56);
 const _: () = assert!(core::mem::size_of::<TraceSample>() == 8 + 8 + 9 * 16 + 8);
 
 /// The controller phase codes of [`TraceSample::phase`].

@@ -169,7 +169,9 @@ pub fn rt_loop<B: Backend>(
             }
             Clock::Freerun => {
                 if active.is_none() && !shared.mailbox.is_full() && limits.max_cycles.is_none() {
-                    // nothing to simulate: wait for the I/O thread to post a request
+                    // nothing to simulate: sleep until the I/O thread posts a request (no
+                    // spinning here: a SCHED_FIFO thread that polls starves the I/O thread
+                    // and the learner on a small machine)
                     std::thread::park_timeout(Duration::from_millis(5));
                 }
             }
@@ -187,6 +189,8 @@ pub fn rt_loop<B: Backend>(
             *h = TraceHeader {
                 request_id: req.request_id,
                 task: req.task as u32,
+                // the start time for now; `finish` turns it into the duration
+                rollout_wall_ns: rtsys::now_ns(),
                 ..TraceHeader::default()
             };
             match exec.start(&req) {
@@ -273,6 +277,7 @@ fn finish(
     h.faults = faults;
     h.sample_count = samples as u32;
     h.dt_s = super::executor::DT_S;
+    h.rollout_wall_ns = rtsys::now_ns().saturating_sub(h.rollout_wall_ns);
     guard.publish();
     shared.current_request.store(0, Ordering::Release);
     if outcome == Outcome::Completed {

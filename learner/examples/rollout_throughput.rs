@@ -1,0 +1,67 @@
+//! Rollout throughput through iceoryx2 against one freerun daemon, and the IPC overhead per
+//! rollout: the round trip (request sent → trace received) minus the rollout's own compute
+//! time as the daemon's RT thread measured it (`TraceHeader::rollout_wall_ns`). Prints one
+//! JSON line. Run with `scripts/bench-rollouts` (release build).
+//!
+//!   rollout_throughput [--task vertical-jump|long-jump|hop] [--rollouts N] [--robot NAME]
+
+use learner::client::DaemonClient;
+use learner::policy_file::{PolicyFile, task_from_name};
+use learner::spawn::SpawnedDaemon;
+use shm_schema::{Outcome, RolloutRequest};
+use std::time::{Duration, Instant};
+
+fn arg<'a>(args: &'a [String], name: &str) -> Option<&'a str> {
+    args.iter().position(|a| a == name).and_then(|i| args.get(i + 1)).map(String::as_str)
+}
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().collect();
+    let task = task_from_name(arg(&args, "--task").unwrap_or("vertical-jump")).ok_or_else(|| anyhow::anyhow!("unknown --task"))?;
+    let n: usize = arg(&args, "--rollouts").unwrap_or("300").parse()?;
+    let robot = arg(&args, "--robot").map(String::from).unwrap_or_else(|| format!("bench{}", std::process::id()));
+    let mut client = DaemonClient::connect(&robot)?;
+    let _daemon = if client.wait_for_daemon(Duration::from_millis(300)).is_err() {
+        let d = SpawnedDaemon::start(&robot, None)?;
+        client.wait_for_daemon(Duration::from_secs(15))?;
+        Some(d)
+    } else {
+        None
+    };
+    let params = PolicyFile::initial(task).parameters;
+    for _ in 0..10 {
+        client.rollout(RolloutRequest::new(task, 0, &params), Duration::from_secs(30))?;
+    }
+    let mut round_us = Vec::with_capacity(n);
+    let mut compute_us = Vec::with_capacity(n);
+    let mut samples = 0usize;
+    let t0 = Instant::now();
+    for _ in 0..n {
+        let start = Instant::now();
+        let t = client.rollout(RolloutRequest::new(task, 0, &params), Duration::from_secs(30))?;
+        let rt = start.elapsed().as_secs_f64() * 1e6;
+        anyhow::ensure!(t.outcome == Outcome::Completed, "a rollout did not complete: {:?}", t.outcome);
+        round_us.push(rt);
+        compute_us.push(t.header.rollout_wall_ns as f64 / 1e3);
+        samples += t.samples.len();
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let mut overhead: Vec<f64> = round_us.iter().zip(&compute_us).map(|(r, c)| r - c).collect();
+    overhead.sort_by(f64::total_cmp);
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    let pct = |q: f64| overhead[((overhead.len() as f64 * q) as usize).min(overhead.len() - 1)];
+    println!(
+        "{{\"task\": \"{}\", \"rollouts\": {n}, \"rollouts_per_s\": {:.1}, \"samples_per_rollout\": {:.0}, \
+         \"roundtrip_mean_us\": {:.1}, \"compute_mean_us\": {:.1}, \"ipc_overhead_mean_us\": {:.1}, \
+         \"ipc_overhead_p50_us\": {:.1}, \"ipc_overhead_p99_us\": {:.1}}}",
+        task.name(),
+        n as f64 / wall,
+        samples as f64 / n as f64,
+        mean(&round_us),
+        mean(&compute_us),
+        mean(&overhead),
+        pct(0.5),
+        pct(0.99)
+    );
+    Ok(())
+}
