@@ -1,25 +1,31 @@
 //! Rollout throughput through iceoryx2 against one freerun daemon, and the IPC overhead per
 //! rollout: the round trip (request sent → trace received) minus the rollout's own compute
-//! time as the daemon's RT thread measured it (`TraceHeader::rollout_wall_ns`). Prints one
-//! JSON line. Run with `scripts/bench-rollouts` (release build).
+//! time as the daemon's RT thread measured it (`TraceHeader::rollout_wall_ns`); the cost is
+//! computed on the trace in shared memory, as a learner would. Prints one JSON line. Run with `scripts/bench-rollouts` (release build).
 //!
 //!   rollout_throughput [--task vertical-jump|long-jump|hop] [--rollouts N] [--robot NAME]
 
 use learner::client::DaemonClient;
 use learner::policy_file::{PolicyFile, task_from_name};
 use learner::spawn::SpawnedDaemon;
-use shm_schema::{Outcome, RolloutRequest};
+use shm_schema::{Outcome, RolloutRequest, Task};
 use std::time::{Duration, Instant};
 
 fn arg<'a>(args: &'a [String], name: &str) -> Option<&'a str> {
-    args.iter().position(|a| a == name).and_then(|i| args.get(i + 1)).map(String::as_str)
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .map(String::as_str)
 }
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
-    let task = task_from_name(arg(&args, "--task").unwrap_or("vertical-jump")).ok_or_else(|| anyhow::anyhow!("unknown --task"))?;
+    let task = task_from_name(arg(&args, "--task").unwrap_or("vertical-jump"))
+        .ok_or_else(|| anyhow::anyhow!("unknown --task"))?;
     let n: usize = arg(&args, "--rollouts").unwrap_or("300").parse()?;
-    let robot = arg(&args, "--robot").map(String::from).unwrap_or_else(|| format!("bench{}", std::process::id()));
+    let robot = arg(&args, "--robot")
+        .map(String::from)
+        .unwrap_or_else(|| format!("bench{}", std::process::id()));
     let mut client = DaemonClient::connect(&robot)?;
     let _daemon = if client.wait_for_daemon(Duration::from_millis(300)).is_err() {
         let d = SpawnedDaemon::start(&robot, None)?;
@@ -30,7 +36,10 @@ fn main() -> anyhow::Result<()> {
     };
     let params = PolicyFile::initial(task).parameters;
     for _ in 0..10 {
-        client.rollout(RolloutRequest::new(task, 0, &params), Duration::from_secs(30))?;
+        client.rollout(
+            RolloutRequest::new(task, 0, &params),
+            Duration::from_secs(30),
+        )?;
     }
     let mut round_us = Vec::with_capacity(n);
     let mut compute_us = Vec::with_capacity(n);
@@ -38,15 +47,34 @@ fn main() -> anyhow::Result<()> {
     let t0 = Instant::now();
     for _ in 0..n {
         let start = Instant::now();
-        let t = client.rollout(RolloutRequest::new(task, 0, &params), Duration::from_secs(30))?;
+        // what a learner does with a trace: one pass for the cost, in shared memory
+        let (outcome, wall_ns, len, cost) = client.rollout_with(
+            RolloutRequest::new(task, 0, &params),
+            Duration::from_secs(30),
+            |h, o, _, s| {
+                let cost = match task {
+                    Task::Hop => learner::metrics::hop_metrics(s, 10, 4).map(|m| m.cost),
+                    _ => learner::metrics::jump_metrics(s, [70.0, 70.0]).map(|m| m.cost),
+                };
+                (o, h.rollout_wall_ns, s.len(), cost)
+            },
+        )?;
         let rt = start.elapsed().as_secs_f64() * 1e6;
-        anyhow::ensure!(t.outcome == Outcome::Completed, "a rollout did not complete: {:?}", t.outcome);
+        anyhow::ensure!(
+            outcome == Outcome::Completed,
+            "a rollout did not complete: {outcome:?}"
+        );
+        std::hint::black_box(cost?);
         round_us.push(rt);
-        compute_us.push(t.header.rollout_wall_ns as f64 / 1e3);
-        samples += t.samples.len();
+        compute_us.push(wall_ns as f64 / 1e3);
+        samples += len;
     }
     let wall = t0.elapsed().as_secs_f64();
-    let mut overhead: Vec<f64> = round_us.iter().zip(&compute_us).map(|(r, c)| r - c).collect();
+    let mut overhead: Vec<f64> = round_us
+        .iter()
+        .zip(&compute_us)
+        .map(|(r, c)| r - c)
+        .collect();
     overhead.sort_by(f64::total_cmp);
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
     let pct = |q: f64| overhead[((overhead.len() as f64 * q) as usize).min(overhead.len() - 1)];

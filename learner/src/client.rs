@@ -196,12 +196,30 @@ impl DaemonClient {
     }
 
     /// Sends `request` (its id is replaced by a fresh one) and waits up to `timeout` for its
-    /// trace. Traces of other requests (another client's) are skipped.
+    /// trace, which it copies out. Traces of other requests (another client's) are skipped.
     pub fn rollout(
+        &mut self,
+        request: RolloutRequest,
+        timeout: Duration,
+    ) -> Result<Trace, ClientError> {
+        self.rollout_with(request, timeout, |header, outcome, rejection, samples| {
+            Trace {
+                header: *header,
+                outcome,
+                rejection,
+                samples: samples.to_vec(),
+            }
+        })
+    }
+
+    /// As [`DaemonClient::rollout`], but hands the trace to `f` while it is still in shared
+    /// memory (no copy): for costs and metrics that need only a pass over the samples.
+    pub fn rollout_with<R>(
         &mut self,
         mut request: RolloutRequest,
         timeout: Duration,
-    ) -> Result<Trace, ClientError> {
+        f: impl FnOnce(&TraceHeader, Outcome, Option<Rejection>, &[TraceSample]) -> R,
+    ) -> Result<R, ClientError> {
         request.request_id = self.next_request_id();
         let id = request.request_id;
         self.requests
@@ -223,12 +241,7 @@ impl DaemonClient {
                     reason,
                     detail: h.reason_detail,
                 });
-                return Ok(Trace {
-                    header: h,
-                    outcome,
-                    rejection,
-                    samples: s.payload().to_vec(),
-                });
+                return Ok(f(&h, outcome, rejection, s.payload()));
             }
             self.poll_status()?;
             if let Some((_, at)) = self.last_status {

@@ -68,10 +68,17 @@ impl SpawnedDaemon {
             cmd.arg("--model").arg(m);
         }
         // its messages go to a log file (a pipe nobody reads could fill up and block it)
-        let log = std::env::temp_dir().join(format!("rt-daemon-{robot}-{}.log", std::process::id()));
-        let stderr = std::fs::File::create(&log).map(Stdio::from).unwrap_or_else(|_| Stdio::null());
-        cmd.stdin(Stdio::null()).stdout(Stdio::null()).stderr(stderr);
-        let child = cmd.spawn().map_err(|source| SpawnError::Start { path, source })?;
+        let log =
+            std::env::temp_dir().join(format!("rt-daemon-{robot}-{}.log", std::process::id()));
+        let stderr = std::fs::File::create(&log)
+            .map(Stdio::from)
+            .unwrap_or_else(|_| Stdio::null());
+        cmd.stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(stderr);
+        let child = cmd
+            .spawn()
+            .map_err(|source| SpawnError::Start { path, source })?;
         Ok(Self { child, log })
     }
 

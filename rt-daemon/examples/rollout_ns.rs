@@ -23,8 +23,12 @@ fn main() {
         let t0 = Instant::now();
         let mut ticks = 0;
         for _ in 0..n {
-            let backend = SimBackend::new(Simulator::new(model.clone(), options, Default::default()));
-            ticks += rollout::run(backend, RobotParams::default(), &req).expect("runs").samples.len();
+            let backend =
+                SimBackend::new(Simulator::new(model.clone(), options, Default::default()));
+            ticks += rollout::run(backend, RobotParams::default(), &req)
+                .expect("runs")
+                .samples
+                .len();
         }
         let us = t0.elapsed().as_secs_f64() * 1e6 / n as f64;
         out.push(format!(

@@ -190,3 +190,37 @@ fn learner_eval_with_a_bad_policy_file_exits_non_zero_naming_the_problem() {
     ]);
     assert!(ok, "{stderr}");
 }
+
+#[test]
+fn a_bad_daemon_config_is_refused_before_the_loop_starts() {
+    let dir = tempfile::tempdir().expect("a temp dir");
+    for (text, field, problem) in [
+        ("[rt]\npriority = 120\n", "rt.priority", "1–99"),
+        ("[rt]\npriorty = 80\n", "priorty", "unknown field"),
+        (
+            "[robot_params]\nmass_kg = -6.5\n",
+            "robot_params.mass_kg",
+            "positive",
+        ),
+        (
+            "[rollout]\nmax_duration_s = nan\n",
+            "rollout.max_duration_s",
+            "must be in",
+        ),
+        ("robot = \"leg 0\"\n", "robot", "letters"),
+    ] {
+        let p = dir.path().join("daemon.toml");
+        std::fs::write(&p, text).expect("write");
+        let out = std::process::Command::new(tests::bin("rt-daemon"))
+            .args(["run", "--backend", "sim", "--clock", "freerun", "--config"])
+            .arg(&p)
+            .output()
+            .expect("runs");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{text}: the daemon started");
+        assert!(
+            err.contains("daemon.toml") && err.contains(field) && err.contains(problem),
+            "{text}: {err}"
+        );
+    }
+}

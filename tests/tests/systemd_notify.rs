@@ -10,10 +10,20 @@ fn ready_watchdog_and_stopping() {
     let dir = tempfile::tempdir().expect("a temp dir");
     let path = dir.path().join("notify.sock");
     let socket = UnixDatagram::bind(&path).expect("bind");
-    socket.set_read_timeout(Some(Duration::from_millis(200))).expect("timeout");
+    socket
+        .set_read_timeout(Some(Duration::from_millis(200)))
+        .expect("timeout");
     let robot = tests::unique_robot("sd");
     let mut child = Command::new(tests::bin("rt-daemon"))
-        .args(["run", "--backend", "sim", "--clock", "realtime", "--robot", &robot])
+        .args([
+            "run",
+            "--backend",
+            "sim",
+            "--clock",
+            "realtime",
+            "--robot",
+            &robot,
+        ])
         .env("NOTIFY_SOCKET", &path)
         .env("WATCHDOG_USEC", "200000")
         .stdin(Stdio::null())
@@ -52,10 +62,23 @@ fn ready_watchdog_and_stopping() {
         }
         std::thread::sleep(Duration::from_millis(10));
     };
-    assert!(seen.iter().any(|m| m == "READY=1"), "no READY=1 in {seen:?}");
-    assert!(seen.iter().filter(|m| m.as_str() == "WATCHDOG=1").count() >= 3, "too few WATCHDOG=1 in {seen:?}");
-    assert!(seen.iter().any(|m| m == "STOPPING=1"), "no STOPPING=1 in {seen:?}");
-    assert_eq!(seen.iter().position(|m| m == "READY=1"), Some(0), "READY=1 must come first: {seen:?}");
+    assert!(
+        seen.iter().any(|m| m == "READY=1"),
+        "no READY=1 in {seen:?}"
+    );
+    assert!(
+        seen.iter().filter(|m| m.as_str() == "WATCHDOG=1").count() >= 3,
+        "too few WATCHDOG=1 in {seen:?}"
+    );
+    assert!(
+        seen.iter().any(|m| m == "STOPPING=1"),
+        "no STOPPING=1 in {seen:?}"
+    );
+    assert_eq!(
+        seen.iter().position(|m| m == "READY=1"),
+        Some(0),
+        "READY=1 must come first: {seen:?}"
+    );
     let status = status.expect("the daemon exits within 5 s of SIGTERM");
     assert!(status.success(), "{status:?}");
 }
