@@ -11,5 +11,6 @@
 pub mod client;
 pub mod features;
 pub mod metrics;
+pub mod pi2;
 pub mod policy_file;
 pub mod spawn;

@@ -1,0 +1,294 @@
+//! The PI² update (Theodorou, Buchli, Schaal 2010; paper section III), exactly as pinned by
+//! `shared/reference/pi2/pi2_reference.py` and its test vectors.
+//!
+//! For K rollouts over N phase steps (time for the jumps, η bins for hopping) and policy
+//! dimensions d with M_d basis functions (a scalar parameter is a dimension with one basis
+//! function that is 1 everywhere):
+//!
+//! - cost-to-go S[i,k] = φ_k + Σ_{j≥i} ( q[j,k] + Σ_d ½ r_d |θ_d + M_{j,d} ε_{k,d}|² );
+//! - weights P[i,k] = softmax_k(−h (S[i,k] − min_k S[i,·]) / (max_k S[i,·] − min_k S[i,·])),
+//!   h = 10, uniform 1/K where max − min ≤ 1e-12 (1 + |max|);
+//! - projection M_{i,d} = g gᵀ / (gᵀ g), g = g_d(t_i) (R_d = r_d I, so R⁻¹ cancels);
+//! - per-step update δθ_{i,d} = Σ_k P[i,k] M_{i,d} ε_{k,d};
+//! - temporal averaging δθ_d[m] = Σ_i (N − i) g_d(t_i)[m] δθ_{i,d}[m] / Σ_i (N − i) g_d(t_i)[m];
+//! - θ_d ← θ_d + δθ_d.
+//!
+//! Reuse (paper: the 5 best of the last update): keep the n_reuse rollouts with the lowest
+//! total cost S[0,k] (ties: lower index first), costs not re-evaluated, noise recomputed
+//! against the current mean, ε_k = θ_executed,k − θ_now.
+
+/// The temperature h of the weights.
+pub const H: f64 = 10.0;
+
+/// One policy dimension as PI² sees it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dimension {
+    /// g_d(t_i) for every phase step i: N rows of M_d values.
+    pub basis: Vec<Vec<f64>>,
+    /// Control cost weight r_d (R_d = r_d·I); 0 for none.
+    pub control_cost: f64,
+}
+
+/// One rollout as PI² sees it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rollout {
+    /// Exploration noise per dimension, ε_{k,d} (constant over the rollout).
+    pub eps: Vec<Vec<f64>>,
+    /// Immediate cost per phase step, q[i].
+    pub q: Vec<f64>,
+    /// Terminal cost φ.
+    pub phi: f64,
+}
+
+/// The result of an update, with its intermediates (for tests and diagnostics).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Update {
+    /// Cost-to-go S[i][k].
+    pub s: Vec<Vec<f64>>,
+    /// Weights P[i][k].
+    pub p: Vec<Vec<f64>>,
+    /// δθ per dimension.
+    pub dtheta: Vec<Vec<f64>>,
+    /// θ + δθ per dimension.
+    pub theta: Vec<Vec<f64>>,
+}
+
+/// Why an update cannot be computed.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum Pi2Error {
+    /// No rollouts, no dimensions, or no phase steps.
+    #[error("PI² needs at least one rollout, one dimension and one phase step")]
+    Empty,
+    /// Sizes disagree (θ vs basis vs noise vs costs).
+    #[error("inconsistent sizes: {0}")]
+    Shape(&'static str),
+    /// A cost or noise value is not finite.
+    #[error("a non-finite {0}")]
+    NonFinite(&'static str),
+}
+
+/// M·ε with M = g gᵀ/(gᵀg): the projection of ε onto g.
+fn project(g: &[f64], eps: &[f64], out: &mut [f64]) {
+    let gg: f64 = g.iter().map(|x| x * x).sum();
+    let ge: f64 = g.iter().zip(eps).map(|(a, b)| a * b).sum();
+    let k = if gg > 0.0 { ge / gg } else { 0.0 };
+    for (o, gi) in out.iter_mut().zip(g) {
+        *o = gi * k;
+    }
+}
+
+/// The per-step weights from the cost-to-go S (N rows of K).
+pub fn weights(s: &[Vec<f64>], h: f64) -> Vec<Vec<f64>> {
+    s.iter()
+        .map(|row| {
+            let k = row.len();
+            let lo = row.iter().cloned().fold(f64::INFINITY, f64::min);
+            let hi = row.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            if hi - lo <= 1e-12 * (1.0 + hi.abs()) {
+                return vec![1.0 / k as f64; k];
+            }
+            let e: Vec<f64> = row.iter().map(|x| (-h * (x - lo) / (hi - lo)).exp()).collect();
+            let sum: f64 = e.iter().sum();
+            e.iter().map(|x| x / sum).collect()
+        })
+        .collect()
+}
+
+/// One PI² update of `theta` (per dimension) from `rollouts`.
+pub fn update(theta: &[Vec<f64>], dims: &[Dimension], rollouts: &[Rollout], h: f64) -> Result<Update, Pi2Error> {
+    let d_count = dims.len();
+    let k_count = rollouts.len();
+    if d_count == 0 || k_count == 0 {
+        return Err(Pi2Error::Empty);
+    }
+    let n = dims[0].basis.len();
+    if n == 0 {
+        return Err(Pi2Error::Empty);
+    }
+    if theta.len() != d_count {
+        return Err(Pi2Error::Shape("θ has another number of dimensions than the basis"));
+    }
+    for (d, dim) in dims.iter().enumerate() {
+        if dim.basis.len() != n || dim.basis.iter().any(|g| g.len() != theta[d].len()) {
+            return Err(Pi2Error::Shape("a basis row's length is not its dimension's parameter count"));
+        }
+    }
+    for r in rollouts {
+        if r.q.len() != n || r.eps.len() != d_count || r.eps.iter().zip(theta).any(|(e, t)| e.len() != t.len()) {
+            return Err(Pi2Error::Shape("a rollout's costs or noise do not match the policy"));
+        }
+        if !r.phi.is_finite() || r.q.iter().any(|x| !x.is_finite()) {
+            return Err(Pi2Error::NonFinite("cost"));
+        }
+        if r.eps.iter().flatten().any(|x| !x.is_finite()) {
+            return Err(Pi2Error::NonFinite("noise"));
+        }
+    }
+    // cost-to-go, with the control cost of the projected, perturbed parameters
+    let mut s = vec![vec![0.0; k_count]; n];
+    let mut buf: Vec<f64> = Vec::new();
+    for (k, r) in rollouts.iter().enumerate() {
+        let mut acc = r.phi;
+        for i in (0..n).rev() {
+            let mut step = r.q[i];
+            for (d, dim) in dims.iter().enumerate() {
+                if dim.control_cost != 0.0 {
+                    buf.resize(theta[d].len(), 0.0);
+                    project(&dim.basis[i], &r.eps[d], &mut buf);
+                    let v2: f64 = theta[d].iter().zip(&buf).map(|(t, m)| (t + m) * (t + m)).sum();
+                    step += 0.5 * dim.control_cost * v2;
+                }
+            }
+            acc += step;
+            s[i][k] = acc;
+        }
+    }
+    let p = weights(&s, h);
+    let mut dtheta = Vec::with_capacity(d_count);
+    let mut new = Vec::with_capacity(d_count);
+    for (d, dim) in dims.iter().enumerate() {
+        let m = theta[d].len();
+        let mut num = vec![0.0; m];
+        let mut den = vec![0.0; m];
+        let mut step = vec![0.0; m];
+        buf.resize(m, 0.0);
+        for i in 0..n {
+            let g = &dim.basis[i];
+            step.iter_mut().for_each(|x| *x = 0.0);
+            for (k, r) in rollouts.iter().enumerate() {
+                project(g, &r.eps[d], &mut buf);
+                for (st, b) in step.iter_mut().zip(&buf) {
+                    *st += p[i][k] * b;
+                }
+            }
+            let w = (n - i) as f64;
+            for j in 0..m {
+                num[j] += w * g[j] * step[j];
+                den[j] += w * g[j];
+            }
+        }
+        let dt: Vec<f64> = num.iter().zip(&den).map(|(a, b)| if *b != 0.0 { a / b } else { 0.0 }).collect();
+        new.push(theta[d].iter().zip(&dt).map(|(t, x)| t + x).collect());
+        dtheta.push(dt);
+    }
+    Ok(Update { s, p, dtheta, theta: new })
+}
+
+/// The `n_reuse` rollouts with the lowest total cost (ties: the lower index), best first.
+pub fn select_reuse(total_cost: &[f64], n_reuse: usize) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..total_cost.len()).collect();
+    order.sort_by(|&a, &b| total_cost[a].total_cmp(&total_cost[b]).then(a.cmp(&b)));
+    order.truncate(n_reuse);
+    order
+}
+
+/// The noise of a reused rollout against the current mean: ε = θ_executed − θ_now.
+pub fn recompute_noise(executed: &[Vec<f64>], theta_now: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    executed.iter().zip(theta_now).map(|(e, t)| e.iter().zip(t).map(|(a, b)| a - b).collect()).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::Value;
+
+    fn vectors() -> Value {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/reference/pi2/vectors.json");
+        serde_json::from_str(&std::fs::read_to_string(path).expect("the reference vectors")).expect("JSON")
+    }
+
+    fn f(v: &Value) -> f64 {
+        v.as_f64().expect("a number")
+    }
+
+    fn vec1(v: &Value) -> Vec<f64> {
+        v.as_array().expect("an array").iter().map(f).collect()
+    }
+
+    fn vec2(v: &Value) -> Vec<Vec<f64>> {
+        v.as_array().expect("an array").iter().map(vec1).collect()
+    }
+
+    fn close(a: f64, b: f64, what: &str) {
+        assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{what}: {a} vs {b}");
+    }
+
+    #[test]
+    fn matches_every_reference_update() {
+        let v = vectors();
+        for case in v["updates"].as_array().expect("updates") {
+            let name = case["name"].as_str().expect("a name");
+            let theta = vec2(&case["theta"]);
+            let r = vec1(&case["control_cost_r"]);
+            let dims: Vec<Dimension> = case["basis"]
+                .as_array()
+                .expect("bases")
+                .iter()
+                .zip(&r)
+                .map(|(b, &r)| Dimension { basis: vec2(b), control_cost: r })
+                .collect();
+            let q = vec2(&case["q"]);
+            let phi = vec1(&case["phi"]);
+            let rollouts: Vec<Rollout> = case["eps"]
+                .as_array()
+                .expect("eps")
+                .iter()
+                .enumerate()
+                .map(|(k, e)| Rollout { eps: vec2(e), q: q[k].clone(), phi: phi[k] })
+                .collect();
+            let u = update(&theta, &dims, &rollouts, f(&case["h"])).expect("an update");
+            let e = &case["expect"];
+            for (what, got, want) in [("S", &u.s, vec2(&e["S"])), ("P", &u.p, vec2(&e["P"]))] {
+                for (gr, wr) in got.iter().zip(&want) {
+                    for (g, w) in gr.iter().zip(wr) {
+                        close(*g, *w, &format!("{name} {what}"));
+                    }
+                }
+            }
+            for (what, got, want) in [("dtheta", &u.dtheta, vec2(&e["dtheta"])), ("theta", &u.theta, vec2(&e["theta"]))] {
+                assert_eq!(got.len(), want.len());
+                for (gr, wr) in got.iter().zip(&want) {
+                    for (g, w) in gr.iter().zip(wr) {
+                        close(*g, *w, &format!("{name} {what}"));
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn all_equal_costs_give_uniform_weights() {
+        let w = weights(&[vec![0.7; 4]], H);
+        assert!(w[0].iter().all(|&x| (x - 0.25).abs() < 1e-15));
+    }
+
+    #[test]
+    fn matches_the_reference_reuse() {
+        let v = vectors();
+        let c = &v["reuse"];
+        let total = vec1(&c["total_cost"]);
+        let kept = select_reuse(&total, c["n_reuse"].as_u64().expect("n") as usize);
+        let want: Vec<usize> = c["expect"]["kept"].as_array().expect("kept").iter().map(|x| x.as_u64().expect("i") as usize).collect();
+        assert_eq!(kept, want);
+        let now = vec2(&c["theta_now"]);
+        let executed: Vec<Vec<Vec<f64>>> = c["executed"].as_array().expect("executed").iter().map(vec2).collect();
+        for (slot, &k) in kept.iter().enumerate() {
+            let eps = recompute_noise(&executed[k], &now);
+            for (g, w) in eps.iter().flatten().zip(vec2(&c["expect"]["eps"][slot]).iter().flatten()) {
+                close(*g, *w, "reuse eps");
+            }
+        }
+    }
+
+    #[test]
+    fn refuses_inconsistent_input() {
+        let dims = [Dimension { basis: vec![vec![1.0]; 3], control_cost: 0.0 }];
+        let good = Rollout { eps: vec![vec![0.1]], q: vec![0.0; 3], phi: 1.0 };
+        assert!(update(&[vec![0.0]], &dims, std::slice::from_ref(&good), H).is_ok());
+        let bad_q = Rollout { q: vec![0.0; 2], ..good.clone() };
+        assert!(matches!(update(&[vec![0.0]], &dims, &[bad_q], H), Err(Pi2Error::Shape(_))));
+        let nan = Rollout { phi: f64::NAN, ..good.clone() };
+        assert!(matches!(update(&[vec![0.0]], &dims, &[nan], H), Err(Pi2Error::NonFinite(_))));
+        assert_eq!(update(&[vec![0.0]], &dims, &[], H), Err(Pi2Error::Empty));
+    }
+}
