@@ -18,6 +18,11 @@ pub struct ContactConfig {
     /// gate keeps the swing of the shank in flight (which deflects the knee spring too) from
     /// reading as a touchdown; the deflection stays the contact signal, as on the robot.
     pub max_touchdown_height_m: f64,
+    /// A jump's lift-off is only taken when the foot, by the same measure, is at least this
+    /// high, m. Default 0.005 m. Without it a thrust that unloads the knee while the hip still
+    /// pushes reads as a lift-off with the foot on the ground, and the jump height of eq. 6
+    /// (measured from the lift-off height) is overstated: PI² finds and exploits that.
+    pub min_lift_off_height_m: f64,
 }
 
 impl Default for ContactConfig {
@@ -27,6 +32,7 @@ impl Default for ContactConfig {
             off_rad: 0.02,
             debounce_ticks: 2,
             max_touchdown_height_m: 0.03,
+            min_lift_off_height_m: 0.005,
         }
     }
 }

@@ -333,7 +333,9 @@ impl JumpController {
             }
             JumpPhase::Thrust => {
                 self.record.min_z_thrust_m = self.record.min_z_thrust_m.min(s.z_m);
-                let lifted = !self.contact.in_contact() && s.dz_mps > 0.0;
+                let lifted = !self.contact.in_contact()
+                    && s.dz_mps > 0.0
+                    && foot_height >= c.contact.min_lift_off_height_m;
                 if lifted || self.phase_time_s > c.thrust_duration_s {
                     self.record.lift_off = lifted;
                     self.record.left_ground = lifted;
@@ -347,7 +349,10 @@ impl JumpController {
                 self.thrust_command(s)
             }
             JumpPhase::Flight => {
-                if !self.record.left_ground && !self.contact.in_contact() {
+                if !self.record.left_ground
+                    && !self.contact.in_contact()
+                    && foot_height >= c.contact.min_lift_off_height_m
+                {
                     // t_N passed on the ground; the jump's real lift-off is now
                     self.record.left_ground = true;
                     self.record.t_lift_off_s = c.thrust_duration_s + self.phase_time_s;

@@ -10,7 +10,10 @@
 
 pub mod client;
 pub mod features;
+pub mod learn;
 pub mod metrics;
 pub mod pi2;
+pub mod plot;
 pub mod policy_file;
+pub mod run_dir;
 pub mod spawn;

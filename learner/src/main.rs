@@ -24,6 +24,39 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
+    /// Learn the vertical jump with PI² in simulation (section IV-A); writes a run directory.
+    VerticalJump {
+        /// PI² updates.
+        #[arg(long, default_value_t = 30)]
+        updates: usize,
+        /// New rollouts per update (K).
+        #[arg(long, default_value_t = 10)]
+        rollouts: usize,
+        /// Best rollouts of the previous update reused.
+        #[arg(long, default_value_t = 5)]
+        reuse: usize,
+        /// Exploration noise σ, rad/s (paper: 1.2 in simulation, 0.7 on the robot).
+        #[arg(long, default_value_t = 1.2)]
+        noise: f64,
+        /// Seed of the exploration noise.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Start from this policy file instead of the hand-made initial policy.
+        #[arg(long)]
+        init: Option<PathBuf>,
+        /// Robot (daemon) name.
+        #[arg(long, default_value = "leg0")]
+        robot: String,
+        /// Model for a daemon this command starts itself.
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// The run directory.
+        #[arg(long, default_value = "runs/vertical-jump")]
+        out: PathBuf,
+        /// Print the summary as JSON (and no progress).
+        #[arg(long)]
+        json: bool,
+    },
     /// Run one noiseless rollout of a policy and print its metrics.
     Eval {
         /// The task: vertical-jump, long-jump or hop.
@@ -76,6 +109,72 @@ fn connect(
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Cmd::VerticalJump {
+            updates,
+            rollouts,
+            reuse,
+            noise,
+            seed,
+            init,
+            robot,
+            model,
+            out,
+            json,
+        } => {
+            let initial = match &init {
+                Some(p) => {
+                    let f = PolicyFile::load(p)?;
+                    if f.task != Task::VerticalJump {
+                        return Err(PolicyFileError::WrongTask {
+                            path: p.clone(),
+                            found: f.task.name().into(),
+                            wanted: Task::VerticalJump.name().into(),
+                        }
+                        .into());
+                    }
+                    f.parameters
+                }
+                None => PolicyFile::initial(Task::VerticalJump).parameters,
+            };
+            let cfg = learner::learn::SessionConfig {
+                updates,
+                rollouts,
+                reuse,
+                noise,
+                seed,
+                ..Default::default()
+            };
+            let (mut client, _daemon) = connect(&robot, model.as_deref())?;
+            let started = std::time::Instant::now();
+            let total = rollouts * updates + reuse;
+            let result = learner::learn::learn_vertical_jump(&mut client, &initial, &cfg, |p| {
+                if !json {
+                    eprintln!(
+                        "update {:>3}/{updates}  rollouts {:>4}/{total}  cost {:+.4}  height {:5.1} mm  offset {:+5.1} mm",
+                        p.update,
+                        p.rollouts,
+                        p.metrics.cost,
+                        p.metrics.jump_height_m * 1e3,
+                        p.metrics.touchdown_offset_m * 1e3
+                    );
+                }
+            })?;
+            let wall_s = started.elapsed().as_secs_f64();
+            let summary = learner::run_dir::write_vertical_jump(
+                &out,
+                &mut client,
+                &initial,
+                &result,
+                &cfg,
+                wall_s,
+            )?;
+            if json {
+                println!("{summary}");
+            } else {
+                eprintln!("wrote {}", out.display());
+                println!("{}", serde_json::to_string_pretty(&summary)?);
+            }
+        }
         Cmd::Eval {
             task,
             policy,

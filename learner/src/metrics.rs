@@ -2,7 +2,8 @@
 //! the paper's costs.
 //!
 //! Jumps (section IV): the thrust starts at the first thrust sample (z0, x0 there); lift-off is
-//! the first sample after it without contact (z_lo); touchdown is the first sample of the
+//! the first flight sample without contact and with the foot off the ground (z_lo), as the
+//! controller decides it; touchdown is the first sample of the
 //! controller's stopping phase (x_td, foot x) — the controller decides touchdown (contact while
 //! falling), since the knee spring also deflects in the leg's swing right after lift-off; the
 //! apex is the highest base z in between (z_ap). Jump height Δz = z_ap − z_lo
@@ -55,6 +56,10 @@ pub enum MetricsError {
     },
 }
 
+/// Foot height above which a sample without contact counts as lift-off, m (controller-core's
+/// `ContactConfig::min_lift_off_height_m`).
+pub const LIFT_OFF_FOOT_HEIGHT_M: f64 = 0.005;
+
 /// Spring energy ½·T²/c of both joints, J.
 fn spring_energy(s: &TraceSample, stiffness: [f64; 2]) -> f64 {
     0.5 * (s.spring_torque_nm[0].powi(2) / stiffness[0]
@@ -68,7 +73,10 @@ pub fn jump_metrics(t: &[TraceSample], stiffness: [f64; 2]) -> Result<JumpMetric
         .position(|s| s.phase == phase::THRUST)
         .ok_or(MetricsError::NoThrust)?;
     let (x0, z0, t0) = (t[start].base_m[0], t[start].base_m[1], t[start].t_s);
-    let lo = (start..t.len()).find(|&i| t[i].contact == 0);
+    // the controller's lift-off: the first flight sample without contact, foot off the ground
+    let lo = (start..t.len()).find(|&i| {
+        t[i].phase == phase::FLIGHT && t[i].contact == 0 && t[i].foot_m[1] >= LIFT_OFF_FOOT_HEIGHT_M
+    });
     let min_z = t[start..lo.unwrap_or(t.len())]
         .iter()
         .filter(|s| s.phase == phase::THRUST)
@@ -233,7 +241,7 @@ mod tests {
                 phase,
                 contact,
                 base_m: [x, z],
-                foot_m: [x, 0.0],
+                foot_m: [x, (z - 0.40_f64).max(0.0)],
                 ..Default::default()
             })
         };

@@ -87,7 +87,10 @@ pub fn weights(s: &[Vec<f64>], h: f64) -> Vec<Vec<f64>> {
             if hi - lo <= 1e-12 * (1.0 + hi.abs()) {
                 return vec![1.0 / k as f64; k];
             }
-            let e: Vec<f64> = row.iter().map(|x| (-h * (x - lo) / (hi - lo)).exp()).collect();
+            let e: Vec<f64> = row
+                .iter()
+                .map(|x| (-h * (x - lo) / (hi - lo)).exp())
+                .collect();
             let sum: f64 = e.iter().sum();
             e.iter().map(|x| x / sum).collect()
         })
@@ -95,7 +98,12 @@ pub fn weights(s: &[Vec<f64>], h: f64) -> Vec<Vec<f64>> {
 }
 
 /// One PI² update of `theta` (per dimension) from `rollouts`.
-pub fn update(theta: &[Vec<f64>], dims: &[Dimension], rollouts: &[Rollout], h: f64) -> Result<Update, Pi2Error> {
+pub fn update(
+    theta: &[Vec<f64>],
+    dims: &[Dimension],
+    rollouts: &[Rollout],
+    h: f64,
+) -> Result<Update, Pi2Error> {
     let d_count = dims.len();
     let k_count = rollouts.len();
     if d_count == 0 || k_count == 0 {
@@ -106,16 +114,25 @@ pub fn update(theta: &[Vec<f64>], dims: &[Dimension], rollouts: &[Rollout], h: f
         return Err(Pi2Error::Empty);
     }
     if theta.len() != d_count {
-        return Err(Pi2Error::Shape("θ has another number of dimensions than the basis"));
+        return Err(Pi2Error::Shape(
+            "θ has another number of dimensions than the basis",
+        ));
     }
     for (d, dim) in dims.iter().enumerate() {
         if dim.basis.len() != n || dim.basis.iter().any(|g| g.len() != theta[d].len()) {
-            return Err(Pi2Error::Shape("a basis row's length is not its dimension's parameter count"));
+            return Err(Pi2Error::Shape(
+                "a basis row's length is not its dimension's parameter count",
+            ));
         }
     }
     for r in rollouts {
-        if r.q.len() != n || r.eps.len() != d_count || r.eps.iter().zip(theta).any(|(e, t)| e.len() != t.len()) {
-            return Err(Pi2Error::Shape("a rollout's costs or noise do not match the policy"));
+        if r.q.len() != n
+            || r.eps.len() != d_count
+            || r.eps.iter().zip(theta).any(|(e, t)| e.len() != t.len())
+        {
+            return Err(Pi2Error::Shape(
+                "a rollout's costs or noise do not match the policy",
+            ));
         }
         if !r.phi.is_finite() || r.q.iter().any(|x| !x.is_finite()) {
             return Err(Pi2Error::NonFinite("cost"));
@@ -135,7 +152,11 @@ pub fn update(theta: &[Vec<f64>], dims: &[Dimension], rollouts: &[Rollout], h: f
                 if dim.control_cost != 0.0 {
                     buf.resize(theta[d].len(), 0.0);
                     project(&dim.basis[i], &r.eps[d], &mut buf);
-                    let v2: f64 = theta[d].iter().zip(&buf).map(|(t, m)| (t + m) * (t + m)).sum();
+                    let v2: f64 = theta[d]
+                        .iter()
+                        .zip(&buf)
+                        .map(|(t, m)| (t + m) * (t + m))
+                        .sum();
                     step += 0.5 * dim.control_cost * v2;
                 }
             }
@@ -152,8 +173,7 @@ pub fn update(theta: &[Vec<f64>], dims: &[Dimension], rollouts: &[Rollout], h: f
         let mut den = vec![0.0; m];
         let mut step = vec![0.0; m];
         buf.resize(m, 0.0);
-        for i in 0..n {
-            let g = &dim.basis[i];
+        for (i, g) in dim.basis.iter().enumerate() {
             step.iter_mut().for_each(|x| *x = 0.0);
             for (k, r) in rollouts.iter().enumerate() {
                 project(g, &r.eps[d], &mut buf);
@@ -167,11 +187,20 @@ pub fn update(theta: &[Vec<f64>], dims: &[Dimension], rollouts: &[Rollout], h: f
                 den[j] += w * g[j];
             }
         }
-        let dt: Vec<f64> = num.iter().zip(&den).map(|(a, b)| if *b != 0.0 { a / b } else { 0.0 }).collect();
+        let dt: Vec<f64> = num
+            .iter()
+            .zip(&den)
+            .map(|(a, b)| if *b != 0.0 { a / b } else { 0.0 })
+            .collect();
         new.push(theta[d].iter().zip(&dt).map(|(t, x)| t + x).collect());
         dtheta.push(dt);
     }
-    Ok(Update { s, p, dtheta, theta: new })
+    Ok(Update {
+        s,
+        p,
+        dtheta,
+        theta: new,
+    })
 }
 
 /// The `n_reuse` rollouts with the lowest total cost (ties: the lower index), best first.
@@ -184,7 +213,11 @@ pub fn select_reuse(total_cost: &[f64], n_reuse: usize) -> Vec<usize> {
 
 /// The noise of a reused rollout against the current mean: ε = θ_executed − θ_now.
 pub fn recompute_noise(executed: &[Vec<f64>], theta_now: &[Vec<f64>]) -> Vec<Vec<f64>> {
-    executed.iter().zip(theta_now).map(|(e, t)| e.iter().zip(t).map(|(a, b)| a - b).collect()).collect()
+    executed
+        .iter()
+        .zip(theta_now)
+        .map(|(e, t)| e.iter().zip(t).map(|(a, b)| a - b).collect())
+        .collect()
 }
 
 #[cfg(test)]
@@ -193,8 +226,12 @@ mod tests {
     use serde_json::Value;
 
     fn vectors() -> Value {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/reference/pi2/vectors.json");
-        serde_json::from_str(&std::fs::read_to_string(path).expect("the reference vectors")).expect("JSON")
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../shared/reference/pi2/vectors.json"
+        );
+        serde_json::from_str(&std::fs::read_to_string(path).expect("the reference vectors"))
+            .expect("JSON")
     }
 
     fn f(v: &Value) -> f64 {
@@ -210,7 +247,10 @@ mod tests {
     }
 
     fn close(a: f64, b: f64, what: &str) {
-        assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{what}: {a} vs {b}");
+        assert!(
+            (a - b).abs() <= 1e-9 * (1.0 + b.abs()),
+            "{what}: {a} vs {b}"
+        );
     }
 
     #[test]
@@ -225,7 +265,10 @@ mod tests {
                 .expect("bases")
                 .iter()
                 .zip(&r)
-                .map(|(b, &r)| Dimension { basis: vec2(b), control_cost: r })
+                .map(|(b, &r)| Dimension {
+                    basis: vec2(b),
+                    control_cost: r,
+                })
                 .collect();
             let q = vec2(&case["q"]);
             let phi = vec1(&case["phi"]);
@@ -234,7 +277,11 @@ mod tests {
                 .expect("eps")
                 .iter()
                 .enumerate()
-                .map(|(k, e)| Rollout { eps: vec2(e), q: q[k].clone(), phi: phi[k] })
+                .map(|(k, e)| Rollout {
+                    eps: vec2(e),
+                    q: q[k].clone(),
+                    phi: phi[k],
+                })
                 .collect();
             let u = update(&theta, &dims, &rollouts, f(&case["h"])).expect("an update");
             let e = &case["expect"];
@@ -245,7 +292,10 @@ mod tests {
                     }
                 }
             }
-            for (what, got, want) in [("dtheta", &u.dtheta, vec2(&e["dtheta"])), ("theta", &u.theta, vec2(&e["theta"]))] {
+            for (what, got, want) in [
+                ("dtheta", &u.dtheta, vec2(&e["dtheta"])),
+                ("theta", &u.theta, vec2(&e["theta"])),
+            ] {
                 assert_eq!(got.len(), want.len());
                 for (gr, wr) in got.iter().zip(&want) {
                     for (g, w) in gr.iter().zip(wr) {
@@ -268,13 +318,27 @@ mod tests {
         let c = &v["reuse"];
         let total = vec1(&c["total_cost"]);
         let kept = select_reuse(&total, c["n_reuse"].as_u64().expect("n") as usize);
-        let want: Vec<usize> = c["expect"]["kept"].as_array().expect("kept").iter().map(|x| x.as_u64().expect("i") as usize).collect();
+        let want: Vec<usize> = c["expect"]["kept"]
+            .as_array()
+            .expect("kept")
+            .iter()
+            .map(|x| x.as_u64().expect("i") as usize)
+            .collect();
         assert_eq!(kept, want);
         let now = vec2(&c["theta_now"]);
-        let executed: Vec<Vec<Vec<f64>>> = c["executed"].as_array().expect("executed").iter().map(vec2).collect();
+        let executed: Vec<Vec<Vec<f64>>> = c["executed"]
+            .as_array()
+            .expect("executed")
+            .iter()
+            .map(vec2)
+            .collect();
         for (slot, &k) in kept.iter().enumerate() {
             let eps = recompute_noise(&executed[k], &now);
-            for (g, w) in eps.iter().flatten().zip(vec2(&c["expect"]["eps"][slot]).iter().flatten()) {
+            for (g, w) in eps
+                .iter()
+                .flatten()
+                .zip(vec2(&c["expect"]["eps"][slot]).iter().flatten())
+            {
                 close(*g, *w, "reuse eps");
             }
         }
@@ -282,13 +346,32 @@ mod tests {
 
     #[test]
     fn refuses_inconsistent_input() {
-        let dims = [Dimension { basis: vec![vec![1.0]; 3], control_cost: 0.0 }];
-        let good = Rollout { eps: vec![vec![0.1]], q: vec![0.0; 3], phi: 1.0 };
+        let dims = [Dimension {
+            basis: vec![vec![1.0]; 3],
+            control_cost: 0.0,
+        }];
+        let good = Rollout {
+            eps: vec![vec![0.1]],
+            q: vec![0.0; 3],
+            phi: 1.0,
+        };
         assert!(update(&[vec![0.0]], &dims, std::slice::from_ref(&good), H).is_ok());
-        let bad_q = Rollout { q: vec![0.0; 2], ..good.clone() };
-        assert!(matches!(update(&[vec![0.0]], &dims, &[bad_q], H), Err(Pi2Error::Shape(_))));
-        let nan = Rollout { phi: f64::NAN, ..good.clone() };
-        assert!(matches!(update(&[vec![0.0]], &dims, &[nan], H), Err(Pi2Error::NonFinite(_))));
+        let bad_q = Rollout {
+            q: vec![0.0; 2],
+            ..good.clone()
+        };
+        assert!(matches!(
+            update(&[vec![0.0]], &dims, &[bad_q], H),
+            Err(Pi2Error::Shape(_))
+        ));
+        let nan = Rollout {
+            phi: f64::NAN,
+            ..good.clone()
+        };
+        assert!(matches!(
+            update(&[vec![0.0]], &dims, &[nan], H),
+            Err(Pi2Error::NonFinite(_))
+        ));
         assert_eq!(update(&[vec![0.0]], &dims, &[], H), Err(Pi2Error::Empty));
     }
 }

@@ -46,10 +46,13 @@ fn initial_jump_lifts_off_near_the_end_of_the_thrust_and_lands() {
     );
     assert_eq!(out.faults, Faults::NONE);
     assert!((r.z0_m - 0.4).abs() < 0.01, "started at z0 = {}", r.z0_m);
-    assert!(r.lift_off, "no lift-off during the thrust");
+    // near the end of the thrust: the foot leaves the ground within the last fifth of the
+    // policy or just after it, while the springs unwind
+    assert!(r.left_ground, "never left the ground");
+    let t_n = cfg.thrust_duration_s;
     assert!(
-        r.t_lift_off_s > 0.8 * cfg.thrust_duration_s,
-        "lift-off at {} s is not near the end",
+        r.t_lift_off_s > 0.8 * t_n && r.t_lift_off_s < 1.15 * t_n,
+        "lift-off at {} s is not near the end of the {t_n} s thrust",
         r.t_lift_off_s
     );
     assert!(

@@ -1,0 +1,60 @@
+//! A short vertical-jump learning session end to end (learner → freerun daemon it starts):
+//! the run directory has its files, the summary its fields, and PI² improved the jump. The
+//! simulator is deterministic and the noise seeded, so the outcome is reproducible.
+
+use tests::{learner, unique_robot};
+
+#[test]
+fn a_short_session_improves_the_jump_and_writes_its_run_directory() {
+    let dir = tempfile::tempdir().expect("a temp dir");
+    let out = dir.path().join("run");
+    let robot = unique_robot("learn");
+    let (ok, stdout, stderr) = learner(&[
+        "vertical-jump",
+        "--updates",
+        "4",
+        "--rollouts",
+        "6",
+        "--reuse",
+        "3",
+        "--seed",
+        "1",
+        "--robot",
+        &robot,
+        "--out",
+        out.to_str().expect("utf-8"),
+        "--json",
+    ]);
+    assert!(ok, "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(stdout.trim()).expect("JSON");
+    assert_eq!(v["rollouts"], 6 * 4 + 3);
+    let (c0, c1) = (
+        v["initial"]["cost"].as_f64().expect("cost"),
+        v["final"]["cost"].as_f64().expect("cost"),
+    );
+    assert!(c1 < c0, "no improvement: {c0} → {c1}");
+    for f in [
+        "policy.toml",
+        "learning_curve.csv",
+        "summary.json",
+        "cost.svg",
+        "jump.svg",
+        "trace_initial.csv",
+        "trace_learned.csv",
+    ] {
+        assert!(out.join(f).is_file(), "no {f}");
+    }
+    let curve = std::fs::read_to_string(out.join("learning_curve.csv")).expect("curve");
+    assert_eq!(curve.lines().count(), 1 + 5, "header + initial + 4 updates");
+    // the learned policy file is a valid policy for learner eval
+    let (ok, _, stderr) = learner(&[
+        "eval",
+        "--task",
+        "vertical-jump",
+        "--policy",
+        out.join("policy.toml").to_str().expect("utf-8"),
+        "--robot",
+        &robot,
+    ]);
+    assert!(ok, "{stderr}");
+}
