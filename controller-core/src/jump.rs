@@ -539,6 +539,7 @@ mod tests {
         let mut air = s;
         air.motor_rad = air.joint_rad;
         air.dz_mps = 1.0;
+        air.z_m += 0.05; // the foot off the ground
         c.step(&air, 1e-3);
         c.step(&air, 1e-3);
         assert_eq!(c.phase(), JumpPhase::Flight);

@@ -5,16 +5,16 @@
 //! dimensions d with M_d basis functions (a scalar parameter is a dimension with one basis
 //! function that is 1 everywhere):
 //!
-//! - cost-to-go S[i,k] = φ_k + Σ_{j≥i} ( q[j,k] + Σ_d ½ r_d |θ_d + M_{j,d} ε_{k,d}|² );
-//! - weights P[i,k] = softmax_k(−h (S[i,k] − min_k S[i,·]) / (max_k S[i,·] − min_k S[i,·])),
+//! - cost-to-go S\[i,k\] = φ_k + Σ_{j≥i} ( q\[j,k\] + Σ_d ½ r_d |θ_d + M_{j,d} ε_{k,d}|² );
+//! - weights P\[i,k\] = softmax_k(−h (S\[i,k\] − min_k S\[i,·\]) / (max_k S\[i,·\] − min_k S\[i,·\])),
 //!   h = 10, uniform 1/K where max − min ≤ 1e-12 (1 + |max|);
 //! - projection M_{i,d} = g gᵀ / (gᵀ g), g = g_d(t_i) (R_d = r_d I, so R⁻¹ cancels);
-//! - per-step update δθ_{i,d} = Σ_k P[i,k] M_{i,d} ε_{k,d};
-//! - temporal averaging δθ_d[m] = Σ_i (N − i) g_d(t_i)[m] δθ_{i,d}[m] / Σ_i (N − i) g_d(t_i)[m];
+//! - per-step update δθ_{i,d} = Σ_k P\[i,k\] M_{i,d} ε_{k,d};
+//! - temporal averaging δθ_d\[m\] = Σ_i (N − i) g_d(t_i)\[m\] δθ_{i,d}\[m\] / Σ_i (N − i) g_d(t_i)\[m\];
 //! - θ_d ← θ_d + δθ_d.
 //!
 //! Reuse (paper: the 5 best of the last update): keep the n_reuse rollouts with the lowest
-//! total cost S[0,k] (ties: lower index first), costs not re-evaluated, noise recomputed
+//! total cost S\[0,k\] (ties: lower index first), costs not re-evaluated, noise recomputed
 //! against the current mean, ε_k = θ_executed,k − θ_now.
 
 /// The temperature h of the weights.
@@ -34,7 +34,7 @@ pub struct Dimension {
 pub struct Rollout {
     /// Exploration noise per dimension, ε_{k,d} (constant over the rollout).
     pub eps: Vec<Vec<f64>>,
-    /// Immediate cost per phase step, q[i].
+    /// Immediate cost per phase step, q\[i\].
     pub q: Vec<f64>,
     /// Terminal cost φ.
     pub phi: f64,
@@ -43,9 +43,9 @@ pub struct Rollout {
 /// The result of an update, with its intermediates (for tests and diagnostics).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Update {
-    /// Cost-to-go S[i][k].
+    /// Cost-to-go S\[i\]\[k\].
     pub s: Vec<Vec<f64>>,
-    /// Weights P[i][k].
+    /// Weights P\[i\]\[k\].
     pub p: Vec<Vec<f64>>,
     /// δθ per dimension.
     pub dtheta: Vec<Vec<f64>>,

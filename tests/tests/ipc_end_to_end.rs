@@ -49,7 +49,7 @@ fn learner_eval_serves_all_three_tasks() {
         }
         if task == "vertical-jump" {
             assert!(v["jump_height_m"].as_f64().expect("a number") > 0.02, "{v}");
-            assert_eq!(v["lift_off"], true);
+            assert!(v["t_lift_off_s"].as_f64().expect("a number") > 0.2, "{v}");
         }
         if task == "hop" {
             assert!(
@@ -91,8 +91,20 @@ fn traces_arrive_complete() {
             "{task:?}: a non-finite sample"
         );
     }
-    let status = client.status().expect("status").expect("a status");
-    assert!(status.rollouts >= 3);
+    // the status (published every 100 ms) comes to count them
+    let start = std::time::Instant::now();
+    loop {
+        let status = client.status().expect("status").expect("a status");
+        if status.rollouts >= 3 {
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(5),
+            "the status counts {} rollouts",
+            status.rollouts
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
 }
 
 #[test]
