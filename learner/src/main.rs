@@ -99,7 +99,8 @@ fn connect(
     if status.is_err() {
         if !daemon.is_running() {
             bail!(
-                "the rt-daemon this command started for `{robot}` exited at once (run it by hand to see why)"
+                "the rt-daemon this command started for `{robot}` exited: {}",
+                daemon.messages().trim()
             );
         }
         status?;
@@ -223,9 +224,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
                 Outcome::Aborted => {
                     bail!(
-                        "the rollout was aborted after {} samples (faults {:#x})",
+                        "the rollout was aborted after {} samples (faults: {})",
                         trace.samples.len(),
-                        trace.header.faults
+                        fault_names(trace.header.faults)
                     )
                 }
                 Outcome::Completed => {}
@@ -263,6 +264,29 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// The names of the fault bits of a trace header (controller-core's and the daemon's own).
+fn fault_names(bits: u32) -> String {
+    const NAMES: [(u32, &str); 7] = [
+        (1 << 0, "non-finite sensor value"),
+        (1 << 1, "hip over-torque"),
+        (1 << 2, "knee over-torque"),
+        (1 << 3, "non-finite command"),
+        (1 << 16, "backend failure"),
+        (1 << 17, "emergency stop"),
+        (1 << 18, "rollout could not start"),
+    ];
+    let names: Vec<&str> = NAMES
+        .iter()
+        .filter(|(b, _)| bits & b != 0)
+        .map(|(_, n)| *n)
+        .collect();
+    if names.is_empty() {
+        format!("none ({bits:#x})")
+    } else {
+        format!("{} ({bits:#x})", names.join(", "))
+    }
 }
 
 fn main() -> ExitCode {

@@ -76,6 +76,15 @@ impl SpawnedDaemon {
         cmd.stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(stderr);
+        // the daemon ends with this process, even if it is killed without a chance to clean up
+        // SAFETY: prctl is async-signal-safe; nothing else runs between fork and exec here.
+        unsafe {
+            use std::os::unix::process::CommandExt;
+            cmd.pre_exec(|| {
+                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+                Ok(())
+            });
+        }
         let child = cmd
             .spawn()
             .map_err(|source| SpawnError::Start { path, source })?;

@@ -10,11 +10,11 @@ use std::string::{String, ToString};
 /// The request service's subscriber queue (requests waiting for the daemon).
 pub const REQUEST_QUEUE: usize = 64;
 /// Traces a subscriber can hold before the oldest is dropped.
-pub const TRACE_QUEUE: usize = 4;
-/// Initial trace slice length; the publisher grows its memory (power of two) for longer ones.
-pub const TRACE_INITIAL_SLICE: usize = 4096;
-/// Most clients (learners, operator tools) per robot.
-pub const MAX_CLIENTS: usize = 8;
+pub const TRACE_QUEUE: usize = 2;
+/// Most clients (learners, operator tools) per robot. With the trace queue this sizes the
+/// trace segment, which is allocated once for the longest trace: about
+/// (MAX_CLIENTS · (TRACE_QUEUE + 1) + 1) · MAX_TRACE_SAMPLES · 168 B ≈ 33 MB.
+pub const MAX_CLIENTS: usize = 4;
 
 /// An iceoryx2 call failed.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -72,7 +72,8 @@ impl Services {
             .service_builder(&name(robot, Service::RolloutRequest)?)
             .publish_subscribe::<RolloutRequest>()
             .max_publishers(MAX_CLIENTS)
-            .max_subscribers(2)
+            // one daemon per robot: a second one cannot subscribe
+            .max_subscribers(1)
             .subscriber_max_buffer_size(REQUEST_QUEUE)
             .history_size(0)
             .open_or_create()
@@ -84,6 +85,7 @@ impl Services {
             .max_publishers(2)
             .max_subscribers(MAX_CLIENTS)
             .subscriber_max_buffer_size(TRACE_QUEUE)
+            .subscriber_max_borrowed_samples(1)
             .history_size(0)
             .open_or_create()
             .map_err(ipc_err("open the rollout-trace service"))?;

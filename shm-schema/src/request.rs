@@ -221,10 +221,19 @@ impl core::fmt::Display for Rejection {
             }
             RejectReason::UnknownTask => write!(f, "unknown task code {d}"),
             RejectReason::ParameterCount => {
-                write!(f, "{d} parameters given, the task has another count")
+                write!(
+                    f,
+                    "{d} parameters given; vertical-jump and long-jump take 10, hop takes 7"
+                )
             }
             RejectReason::NonFiniteParameter => write!(f, "parameter {d} is not finite"),
-            RejectReason::ParameterOutOfRange => write!(f, "parameter {d} is out of range"),
+            RejectReason::ParameterOutOfRange => write!(
+                f,
+                "parameter {d} is out of range (jump motor velocities within ±{} rad/s; hop lengths {:?} m, stiffnesses {:?} N/m)",
+                SettingsRange::JUMP_VELOCITY_RADPS,
+                SettingsRange::HOP_LENGTH_M,
+                SettingsRange::HOP_STIFFNESS_N_PER_M
+            ),
             RejectReason::SettingOutOfRange => {
                 write!(f, "setting `{}` is out of range", Self::setting_name(d))
             }

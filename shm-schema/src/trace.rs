@@ -5,8 +5,8 @@ use crate::{SCHEMA_VERSION, SchemaError};
 use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
-/// Most samples one trace carries: 30 s at 1 kHz (ten hops take about 8 s).
-pub const MAX_TRACE_SAMPLES: usize = 30_000;
+/// Most samples one trace carries: 15 s at 1 kHz (ten hops take about 8 s, a jump 1.6 s).
+pub const MAX_TRACE_SAMPLES: usize = 15_000;
 
 /// How a rollout ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

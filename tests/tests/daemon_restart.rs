@@ -25,12 +25,63 @@ fn a_daemon_killed_with_sigkill_restarts_and_serves() {
         .expect("a trace");
     assert_eq!(t.outcome, Outcome::Completed);
     first.kill();
-    let second = Daemon::start(&robot, "freerun");
-    let t = second
-        .client()
+    // twice: the request service admits one daemon, so without the stale resources of the
+    // killed one cleaned, the next could not subscribe
+    for _ in 0..2 {
+        let mut next = Daemon::start(&robot, "freerun");
+        let t = next
+            .client()
+            .rollout(jump(), Duration::from_secs(30))
+            .expect("a trace from the restarted daemon");
+        assert_eq!(t.outcome, Outcome::Completed);
+        next.kill();
+    }
+}
+
+#[test]
+fn a_second_daemon_for_the_same_robot_is_refused() {
+    let robot = unique_robot("two");
+    let _first = Daemon::start(&robot, "freerun");
+    let out = std::process::Command::new(tests::bin("rt-daemon"))
+        .args([
+            "run",
+            "--backend",
+            "sim",
+            "--clock",
+            "freerun",
+            "--robot",
+            &robot,
+        ])
+        .output()
+        .expect("runs");
+    assert!(!out.status.success(), "a second daemon started");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("another rt-daemon"), "{err}");
+}
+
+#[test]
+fn sigterm_during_a_rollout_aborts_it_publishes_its_trace_and_exits_cleanly() {
+    let robot = unique_robot("termrun");
+    let mut daemon = Daemon::start(&robot, "realtime");
+    let mut client = daemon.client();
+    let pid = daemon.child.id();
+    let killer = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(300));
+        // SAFETY: signalling the test's own child.
+        unsafe { libc::kill(pid as libc::pid_t, libc::SIGTERM) };
+    });
+    let t = client
         .rollout(jump(), Duration::from_secs(30))
-        .expect("a trace from the restarted daemon");
-    assert_eq!(t.outcome, Outcome::Completed);
+        .expect("the aborted rollout's trace");
+    killer.join().expect("the signalling thread");
+    assert_eq!(t.outcome, Outcome::Aborted);
+    assert!(
+        !t.samples.is_empty() && t.samples.len() < 1500,
+        "{} samples",
+        t.samples.len()
+    );
+    let status = daemon.terminate(Duration::from_secs(10)).expect("it exits");
+    assert!(status.success(), "{status:?}");
 }
 
 #[test]

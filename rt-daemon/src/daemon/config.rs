@@ -8,7 +8,7 @@
 //! cpu = 1                    # pin the RT thread to this CPU (omit: no pinning)
 //! lock_memory = true         # mlockall before the loop
 //! [rollout]
-//! max_duration_s = 30.0      # a rollout is cut (Aborted) after this long
+//! max_duration_s = 15.0      # a rollout is cut (Aborted) after this long (at most 15 s)
 //! [status]
 //! period_ms = 100            # status publishing period
 //! [robot_params]             # what the controllers know of the robot (nominal values)
@@ -91,7 +91,7 @@ pub struct RolloutConfig {
 impl Default for RolloutConfig {
     fn default() -> Self {
         Self {
-            max_duration_s: 30.0,
+            max_duration_s: 15.0,
         }
     }
 }

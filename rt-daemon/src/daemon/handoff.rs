@@ -106,6 +106,16 @@ impl TraceSlot {
             })
     }
 
+    /// Whether the slot is free (no rollout written into it, no trace waiting or being read).
+    pub fn is_free(&self) -> bool {
+        self.state.load(Ordering::Acquire) == EMPTY
+    }
+
+    /// Whether a finished trace waits to be published.
+    pub fn is_ready(&self) -> bool {
+        self.state.load(Ordering::Acquire) == FULL
+    }
+
     /// I/O side: a finished trace, to publish.
     pub fn begin_read(&self) -> Option<TraceGuard<'_>> {
         self.state

@@ -1,5 +1,9 @@
 //! The I/O thread: owns every iceoryx2 port, validates what arrives, hands valid requests to
 //! the RT thread, publishes traces and status, feeds the systemd watchdog.
+//!
+//! Only one daemon serves a robot: the request service admits one subscriber, so a second
+//! daemon for the same robot name fails to start with a message saying so. A failed publish is
+//! logged and the daemon goes on serving; only losing the ports at start ends it.
 
 use super::handoff::CommandFlags;
 use super::rt::Shared;
@@ -14,11 +18,14 @@ use std::collections::VecDeque;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
-/// What the I/O thread prints about (rejections, commands), as lines on stderr (journald picks
-/// them up under systemd).
+/// Messages (rejections, commands, publishing problems) go to stderr, which journald picks
+/// up under systemd.
 fn log(msg: std::fmt::Arguments<'_>) {
     eprintln!("rt-daemon: {msg}");
 }
+
+/// Most requests waiting in the daemon (beyond this they are rejected as not ready).
+pub const MAX_QUEUED: usize = shm_schema::ipc::REQUEST_QUEUE;
 
 /// Settings of the I/O thread.
 #[derive(Debug, Clone)]
@@ -29,7 +36,8 @@ pub struct IoSettings {
     pub status_period: Duration,
 }
 
-/// Runs until `shared.shutdown`; `ready` is called once the ports are up.
+/// Runs until `shared.shutdown` is set and the RT thread has finished (so that the trace of a
+/// rollout aborted by the shutdown is still published); `ready` is called once the ports are up.
 pub fn io_loop(
     settings: &IoSettings,
     shared: &Shared,
@@ -47,7 +55,13 @@ pub fn io_loop(
         .request
         .subscriber_builder()
         .create()
-        .map_err(ipc_err("request subscriber"))?;
+        .map_err(|e| IpcError {
+            what: "subscribe to rollout requests",
+            detail: format!(
+                "{e:?} (is another rt-daemon already serving robot `{}`?)",
+                settings.robot
+            ),
+        })?;
     let commands = services
         .command
         .subscriber_builder()
@@ -56,9 +70,9 @@ pub fn io_loop(
     let traces = services
         .trace
         .publisher_builder()
-        .initial_max_slice_len(shm_schema::ipc::TRACE_INITIAL_SLICE)
-        .allocation_strategy(AllocationStrategy::PowerOfTwo)
-        .max_loaned_samples(2)
+        .initial_max_slice_len(shm_schema::MAX_TRACE_SAMPLES)
+        .allocation_strategy(AllocationStrategy::Static)
+        .max_loaned_samples(1)
         .create()
         .map_err(ipc_err("trace publisher"))?;
     let status = services
@@ -82,35 +96,53 @@ pub fn io_loop(
     let mut last_watchdog = Instant::now();
     let mut last_heartbeat = shared.stats.cycles();
     let mut last_status = Instant::now() - settings.status_period;
-    let mut queue: VecDeque<ValidRequest> = VecDeque::new();
+    let mut queue: VecDeque<ValidRequest> = VecDeque::with_capacity(MAX_QUEUED);
     let mut rejected: u64 = 0;
-    let publish_rejection = |request_id: u64, task: u32, r: Rejection| -> Result<(), IpcError> {
-        let mut s = traces
+    let publish_rejection = |request_id: u64, task: u32, r: Rejection| {
+        let sent = traces
             .loan_slice_uninit(0)
-            .map_err(ipc_err("loan a trace"))?;
-        *s.user_header_mut() = TraceHeader {
-            schema_version: SCHEMA_VERSION,
-            outcome: Outcome::Rejected as u32,
-            request_id,
-            reason: r.reason as u32,
-            reason_detail: r.detail,
-            task,
-            ..TraceHeader::default()
-        };
-        let s = s.write_from_fn(|_| unreachable!("an empty slice has no element"));
-        s.send().map_err(ipc_err("send a trace"))?;
-        client_wake
-            .notify()
-            .map_err(ipc_err("notify the clients"))?;
-        Ok(())
+            .map_err(ipc_err("loan a trace"))
+            .and_then(|mut s| {
+                *s.user_header_mut() = TraceHeader {
+                    schema_version: SCHEMA_VERSION,
+                    outcome: Outcome::Rejected as u32,
+                    request_id,
+                    reason: r.reason as u32,
+                    reason_detail: r.detail,
+                    task,
+                    ..TraceHeader::default()
+                };
+                let s = s.write_from_fn(|_| unreachable!("an empty slice has no element"));
+                s.send().map_err(ipc_err("send a trace"))?;
+                client_wake
+                    .notify()
+                    .map_err(ipc_err("notify the clients"))?;
+                Ok(())
+            });
+        if let Err(e) = sent {
+            log(format_args!(
+                "cannot publish the rejection of request {request_id}: {e}"
+            ));
+        }
+    };
+    let not_ready = Rejection {
+        reason: RejectReason::NotReady,
+        detail: 0,
     };
 
     ready();
     let mut first = true;
-    while !shared.shutdown.load(Ordering::Acquire) {
-        // wait: on the learner's wake-up event, or (while a rollout runs) for the RT thread
+    loop {
+        let rt_done = shared.rt_done.load(Ordering::Acquire);
+        if shared.shutdown.load(Ordering::Acquire) && rt_done && !shared.trace.is_ready() {
+            break;
+        }
+        // wait: for the RT thread while a rollout runs or a request waits for it, else for the
+        // learner's wake-up event; never while a trace is ready to go out
         let busy = shared.mode() == Mode::Running || shared.mailbox.is_full() || !queue.is_empty();
-        if busy {
+        if shared.trace.is_ready() || shared.shutdown.load(Ordering::Acquire) {
+            // no wait
+        } else if busy {
             std::thread::park_timeout(Duration::from_millis(2));
             let _ = wake_listener.try_wait(|_| {});
         } else if !first {
@@ -118,7 +150,7 @@ pub fn io_loop(
         }
         first = false;
 
-        while let Some(sample) = commands.receive().map_err(ipc_err("receive a command"))? {
+        while let Ok(Some(sample)) = commands.receive() {
             match sample.payload().validate() {
                 Ok(kind) => {
                     log(format_args!("command {kind:?}"));
@@ -129,16 +161,14 @@ pub fn io_loop(
                         CommandKind::Enable => CommandFlags::ENABLE,
                     });
                     if matches!(kind, CommandKind::Stop | CommandKind::EStop) {
+                        // nothing waiting may run after a stop
                         for r in queue.drain(..) {
                             rejected += 1;
-                            publish_rejection(
-                                r.request_id,
-                                r.task as u32,
-                                Rejection {
-                                    reason: RejectReason::NotReady,
-                                    detail: 0,
-                                },
-                            )?;
+                            publish_rejection(r.request_id, r.task as u32, not_ready);
+                        }
+                        if let Some(r) = shared.mailbox.take() {
+                            rejected += 1;
+                            publish_rejection(r.request_id, r.task as u32, not_ready);
                         }
                     }
                     shared.wake_rt();
@@ -147,11 +177,14 @@ pub fn io_loop(
             }
         }
 
-        while let Some(sample) = requests.receive().map_err(ipc_err("receive a request"))? {
+        while let Ok(Some(sample)) = requests.receive() {
             let r = *sample.payload();
             drop(sample);
             match r.validate() {
-                Ok(valid) if matches!(shared.mode(), Mode::Idle | Mode::Running) => {
+                Ok(valid)
+                    if matches!(shared.mode(), Mode::Idle | Mode::Running)
+                        && queue.len() < MAX_QUEUED =>
+                {
                     queue.push_back(valid)
                 }
                 Ok(valid) => {
@@ -161,25 +194,27 @@ pub fn io_loop(
                         valid.request_id,
                         shared.mode()
                     ));
-                    publish_rejection(
-                        valid.request_id,
-                        r.task,
-                        Rejection {
-                            reason: RejectReason::NotReady,
-                            detail: 0,
-                        },
-                    )?;
+                    publish_rejection(valid.request_id, r.task, not_ready);
                 }
                 Err(rej) => {
                     rejected += 1;
                     log(format_args!("rejected request {}: {rej}", r.request_id));
-                    publish_rejection(r.request_id, r.task, rej)?;
+                    publish_rejection(r.request_id, r.task, rej);
                 }
+            }
+        }
+
+        // a faulted or stopped daemon runs nothing that was waiting
+        if matches!(shared.mode(), Mode::Fault | Mode::Stopped) {
+            for r in queue.drain(..).chain(shared.mailbox.take()) {
+                rejected += 1;
+                publish_rejection(r.request_id, r.task as u32, not_ready);
             }
         }
 
         if let Some(next) = queue.front()
             && shared.mode() == Mode::Idle
+            && !shared.shutdown.load(Ordering::Acquire)
             && shared.mailbox.post(next)
         {
             queue.pop_front();
@@ -189,16 +224,28 @@ pub fn io_loop(
         if let Some(mut guard) = shared.trace.begin_read() {
             let (header, samples) = guard.data();
             let n = (header.sample_count as usize).min(samples.len());
-            let mut s = traces
+            let h = *header;
+            let sent = traces
                 .loan_slice_uninit(n)
-                .map_err(ipc_err("loan a trace"))?;
-            *s.user_header_mut() = *header;
-            let s = s.write_from_slice(&samples[..n]);
+                .map_err(ipc_err("loan a trace"))
+                .and_then(|mut s| {
+                    *s.user_header_mut() = h;
+                    let s = s.write_from_slice(&samples[..n]);
+                    s.send().map_err(ipc_err("send a trace"))?;
+                    client_wake
+                        .notify()
+                        .map_err(ipc_err("notify the clients"))?;
+                    Ok(())
+                });
             drop(guard);
-            s.send().map_err(ipc_err("send a trace"))?;
-            client_wake
-                .notify()
-                .map_err(ipc_err("notify the clients"))?;
+            // the slot is free again: a waiting request can start
+            shared.wake_rt();
+            if let Err(e) = sent {
+                log(format_args!(
+                    "cannot publish the trace of request {}: {e}",
+                    h.request_id
+                ));
+            }
         }
 
         if last_status.elapsed() >= settings.status_period {
@@ -214,7 +261,9 @@ pub fn io_loop(
                 current_request_id: shared.current_request.load(Ordering::Acquire),
                 stats: shared.stats.summary(),
             };
-            status.send_copy(st).map_err(ipc_err("send the status"))?;
+            if let Err(e) = status.send_copy(st) {
+                log(format_args!("cannot publish the status: {e:?}"));
+            }
         }
 
         // systemd's watchdog only while the RT loop's heartbeat advances (in freerun an idle
@@ -223,12 +272,16 @@ pub fn io_loop(
             && last_watchdog.elapsed() >= period
         {
             let beat = shared.stats.cycles();
-            if beat != last_heartbeat {
+            if beat != last_heartbeat && !rt_done {
                 sd.notify("WATCHDOG=1");
                 last_heartbeat = beat;
             }
             last_watchdog = Instant::now();
         }
+    }
+    // whatever still waits is answered, not dropped
+    for r in queue.drain(..).chain(shared.mailbox.take()) {
+        publish_rejection(r.request_id, r.task as u32, not_ready);
     }
     Ok(())
 }

@@ -83,6 +83,17 @@ pub fn setup_rt_thread(cfg: &config::RtConfig) -> RtSetup {
     out
 }
 
+/// Marks the RT thread as done when dropped (at the end of its loop, or while unwinding).
+struct RtDone<'a>(&'a Shared);
+
+impl Drop for RtDone<'_> {
+    fn drop(&mut self) {
+        self.0.rt_done.store(true, Ordering::Release);
+        self.0.shutdown.store(true, Ordering::Release);
+        self.0.wake_io();
+    }
+}
+
 /// Stack of the RT thread, bytes.
 pub const RT_STACK: usize = 1024 * 1024;
 
@@ -118,6 +129,9 @@ pub fn run<B: Backend + Send + 'static>(
         .name("rt".into())
         .stack_size(RT_STACK)
         .spawn(move || {
+            // however the RT thread ends (a panic included), the I/O thread learns of it and
+            // stops serving
+            let _done = RtDone(&rt_shared);
             let setup = setup_rt_thread(&rt_cfg);
             for w in &setup.warnings {
                 eprintln!("rt-daemon: {w}");

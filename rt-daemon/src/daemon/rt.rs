@@ -74,6 +74,8 @@ pub struct Shared {
     pub io_thread: OnceLock<Thread>,
     /// Minor page faults of the RT thread since its loop reached steady state.
     pub steady_minor_faults: AtomicU64,
+    /// The RT thread has left its loop (the robot is in its safe state).
+    pub rt_done: AtomicBool,
 }
 
 impl Shared {
@@ -93,6 +95,7 @@ impl Shared {
             rt_thread: OnceLock::new(),
             io_thread: OnceLock::new(),
             steady_minor_faults: AtomicU64::new(0),
+            rt_done: AtomicBool::new(false),
         }
     }
 
@@ -112,7 +115,8 @@ impl Shared {
         }
     }
 
-    fn wake_io(&self) {
+    /// Wakes the I/O thread (a trace is ready, or the RT thread is done).
+    pub fn wake_io(&self) {
         if let Some(t) = self.io_thread.get() {
             t.unpark();
         }
@@ -168,10 +172,13 @@ pub fn rt_loop<B: Backend>(
                 next += PERIOD_NS;
             }
             Clock::Freerun => {
-                if active.is_none() && !shared.mailbox.is_full() && limits.max_cycles.is_none() {
-                    // nothing to simulate: sleep until the I/O thread posts a request (no
-                    // spinning here: a SCHED_FIFO thread that polls starves the I/O thread
-                    // and the learner on a small machine)
+                // nothing to simulate unless a rollout runs or one can start now: sleep until
+                // the I/O thread posts a request or frees the trace slot (no spinning: a
+                // SCHED_FIFO thread that polls starves the I/O thread and the learner)
+                let can_start = shared.mode() == Mode::Idle
+                    && shared.mailbox.is_full()
+                    && shared.trace.is_free();
+                if active.is_none() && !can_start && limits.max_cycles.is_none() {
                     std::thread::park_timeout(Duration::from_millis(5));
                 }
             }
@@ -215,24 +222,22 @@ pub fn rt_loop<B: Backend>(
                     samples,
                 }) => {
                     let guard = active.take().expect("a rollout is active");
-                    let latch = faults.any() && !B::SIMULATED;
-                    if latch {
+                    if faults.any() && !B::SIMULATED {
+                        // the fault first: nobody may see Idle beside a faulted trace
                         shared.faults.fetch_or(faults.0, Ordering::AcqRel);
-                    }
-                    finish(shared, guard, outcome, faults.0, samples);
-                    if latch {
                         shared.set_mode(Mode::Fault);
                     }
+                    finish(shared, guard, outcome, faults.0, samples);
                 }
                 Err(_) => {
                     let n = exec.abort().unwrap_or(0);
                     shared
                         .faults
                         .fetch_or(daemon_faults::BACKEND, Ordering::AcqRel);
+                    shared.set_mode(Mode::Fault);
                     if let Some(guard) = active.take() {
                         finish(shared, guard, Outcome::Aborted, daemon_faults::BACKEND, n);
                     }
-                    shared.set_mode(Mode::Fault);
                 }
             }
         } else if clock == Clock::Realtime && exec.hold().is_err() {
@@ -249,11 +254,6 @@ pub fn rt_loop<B: Backend>(
         if cycles == limits.warmup_cycles {
             faults_at_warmup = Some(rtsys::minor_faults());
         }
-        if let Some(f0) = faults_at_warmup {
-            shared
-                .steady_minor_faults
-                .store(rtsys::minor_faults().saturating_sub(f0), Ordering::Relaxed);
-        }
     }
     // the safe state: abort, hold once
     if let Some(guard) = active.take() {
@@ -261,6 +261,12 @@ pub fn rt_loop<B: Backend>(
         finish(shared, guard, Outcome::Aborted, 0, n);
     }
     let _ = exec.hold();
+    // page faults are read once at the end (getrusage is a syscall the loop does not make)
+    if let Some(f0) = faults_at_warmup {
+        shared
+            .steady_minor_faults
+            .store(rtsys::minor_faults().saturating_sub(f0), Ordering::Relaxed);
+    }
     alloc_count::watch_this_thread(false);
 }
 
@@ -298,7 +304,8 @@ fn handle_commands<B: Backend>(
     if flags == 0 {
         return;
     }
-    if flags & (CommandFlags::STOP | CommandFlags::ESTOP) != 0 {
+    let stopping = flags & (CommandFlags::STOP | CommandFlags::ESTOP) != 0;
+    if stopping {
         if let Some(guard) = active.take() {
             let n = exec.abort().unwrap_or(0);
             finish(shared, guard, Outcome::Aborted, 0, n);
@@ -316,7 +323,9 @@ fn handle_commands<B: Backend>(
             shared.set_mode(Mode::Idle);
         }
     }
-    if flags & CommandFlags::ENABLE != 0
+    // a stop wins over an enable that arrived in the same batch
+    if !stopping
+        && flags & CommandFlags::ENABLE != 0
         && shared.mode() == Mode::Stopped
         && shared.faults.load(Ordering::Acquire) == 0
     {
