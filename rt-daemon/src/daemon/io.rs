@@ -139,7 +139,12 @@ pub fn io_loop(
         }
         // wait: for the RT thread while a rollout runs or a request waits for it, else for the
         // learner's wake-up event; never while a trace is ready to go out
-        let busy = shared.mode() == Mode::Running || shared.mailbox.is_full() || !queue.is_empty();
+        // (the RT thread holds the trace slot from before it takes a request until the trace
+        // is handed over, so "slot not free" covers the moment between take and Running)
+        let busy = shared.mode() == Mode::Running
+            || shared.mailbox.is_full()
+            || !queue.is_empty()
+            || !shared.trace.is_free();
         if shared.trace.is_ready() || shared.shutdown.load(Ordering::Acquire) {
             // no wait
         } else if busy {
