@@ -304,6 +304,16 @@ impl JumpController {
         &self.policy
     }
 
+    /// Replaces the policy; only before the thrust has begun (the prepare phase does not use
+    /// it, so a prepared controller can be reused for another policy).
+    pub fn set_policy(&mut self, policy: Policy) -> Result<(), JumpError> {
+        if self.phase != JumpPhase::Prepare || policy.dims().len() != 2 {
+            return Err(JumpError::PolicyShape);
+        }
+        self.policy = policy;
+        Ok(())
+    }
+
     /// One control tick of `dt_s` seconds.
     pub fn step(&mut self, s: &Sensors, dt_s: f64) -> Command {
         let mut safety = self.safety;

@@ -52,6 +52,12 @@ pub trait Backend {
     type Error: BackendError;
     /// Whether this is a simulation (faults then end the rollout, not the daemon's service).
     const SIMULATED: bool;
+    /// A copy of the backend's whole state, where it can have one (a simulation).
+    type Snapshot: Copy;
+    /// The state now, if the backend can be put back into it (`None` for hardware).
+    fn snapshot(&self) -> Option<Self::Snapshot>;
+    /// Puts the backend back into a snapshot's state.
+    fn restore(&mut self, snapshot: &Self::Snapshot);
     /// Gets the robot into `pose` before a rollout, with the payload-compensation force
     /// `compensation_force_n`. The simulator resets its state; hardware leaves the motion to
     /// the controller's prepare phase and only checks it can.
@@ -104,6 +110,15 @@ impl SimBackend {
 impl Backend for SimBackend {
     type Error = SimError;
     const SIMULATED: bool = true;
+    type Snapshot = crate::sim::SimSnapshot;
+
+    fn snapshot(&self) -> Option<Self::Snapshot> {
+        Some(self.sim.snapshot())
+    }
+
+    fn restore(&mut self, snapshot: &Self::Snapshot) {
+        self.sim.restore(snapshot);
+    }
 
     fn prepare(&mut self, pose: &StartPose, compensation_force_n: f64) -> Result<(), SimError> {
         self.sim.set_compensation_force(compensation_force_n);

@@ -83,7 +83,28 @@ struct Job {
     controller: Controller,
     tick: usize,
     max_ticks: usize,
+    /// Jumps on a backend with snapshots: the key of this rollout's prepare phase, while it is
+    /// being recorded for the cache.
+    recording: Option<[u64; 3]>,
+    /// Prepare samples to copy in from the cache at the first tick.
+    replay: usize,
 }
+
+/// The prepare phase of a jump does not depend on the policy (it only uses the settings), and
+/// the simulation is deterministic, so its end is the same for every rollout with the same
+/// settings. The executor keeps it: the backend's state and the controller's at the start of
+/// the tick that began the thrust, and the samples before it. A later rollout with the same
+/// settings restores them and goes straight on, bit for bit the same trace as if it had
+/// prepared again (a test checks this) — and 0.43 s of simulation fewer per rollout.
+struct PrepareCache<S> {
+    key: [u64; 3],
+    snapshot: S,
+    controller: JumpController,
+    samples: usize,
+}
+
+/// Longest prepare phase the cache holds, ticks (the controller's prepare timeout is 2 s).
+pub const PREPARE_CACHE_TICKS: usize = 3000;
 
 /// Why a rollout cannot start.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
@@ -122,6 +143,10 @@ pub struct Executor<B: Backend> {
     pub max_ticks: usize,
     last_jump: Option<JumpRecord>,
     last_hop_steps: heapless::Vec<HopStep, MAX_STEPS>,
+    cache: Option<PrepareCache<B::Snapshot>>,
+    /// The state at the start of the current prepare tick (candidate for the cache).
+    pending: Option<(B::Snapshot, JumpController)>,
+    cache_samples: Box<[TraceSample]>,
 }
 
 impl<B: Backend> Executor<B> {
@@ -134,7 +159,17 @@ impl<B: Backend> Executor<B> {
             max_ticks,
             last_jump: None,
             last_hop_steps: heapless::Vec::new(),
+            cache: None,
+            pending: None,
+            cache_samples: vec![TraceSample::default(); PREPARE_CACHE_TICKS].into_boxed_slice(),
         }
+    }
+
+    /// Whether the next jump with these settings will start from the cached prepare phase.
+    pub fn has_prepared(&self, settings: &shm_schema::TaskSettings) -> bool {
+        self.cache
+            .as_ref()
+            .is_some_and(|c| c.key == prepare_key(settings))
     }
 
     /// What the jump controller recorded in the last finished jump rollout.
@@ -180,6 +215,22 @@ impl<B: Backend> Executor<B> {
                 policy
                     .set_parameters(req.params())
                     .map_err(|_| StartError::Controller)?;
+                let key = prepare_key(&s);
+                if let Some(cache) = self.cache.as_ref().filter(|c| c.key == key) {
+                    let mut c = cache.controller.clone();
+                    c.set_policy(policy).map_err(|_| StartError::Controller)?;
+                    self.backend.restore(&cache.snapshot);
+                    self.job = Some(Job {
+                        task: req.task,
+                        request_id: req.request_id,
+                        controller: Controller::Jump(c),
+                        tick: 0,
+                        max_ticks: self.max_ticks,
+                        recording: None,
+                        replay: cache.samples,
+                    });
+                    return Ok(());
+                }
                 let c = JumpController::new(cfg, policy).map_err(|_| StartError::Controller)?;
                 let pose = StartPose::Standing {
                     height_m: cfg.start_height_m,
@@ -208,12 +259,21 @@ impl<B: Backend> Executor<B> {
         self.backend
             .prepare(&pose, s.compensation_force_n)
             .map_err(|_| StartError::Backend)?;
+        let recording = match req.task {
+            Task::VerticalJump | Task::LongJump if self.backend.snapshot().is_some() => {
+                Some(prepare_key(&s))
+            }
+            _ => None,
+        };
+        self.pending = None;
         self.job = Some(Job {
             task: req.task,
             request_id: req.request_id,
             controller,
             tick: 0,
             max_ticks: self.max_ticks,
+            recording,
+            replay: 0,
         });
         Ok(())
     }
@@ -243,6 +303,21 @@ impl<B: Backend> Executor<B> {
             self.hold()?;
             return Ok(TickOutcome::Running);
         };
+        if job.replay > 0 {
+            let n = job.replay.min(samples.len());
+            samples[..n].copy_from_slice(&self.cache_samples[..n]);
+            job.tick = n;
+            job.replay = 0;
+        }
+        // while a jump prepares, keep the start of each tick: the one that begins the thrust
+        // goes to the cache
+        if job.recording.is_some()
+            && let Controller::Jump(c) = &job.controller
+            && c.phase() == JumpPhase::Prepare
+            && let Some(snap) = self.backend.snapshot()
+        {
+            self.pending = Some((snap, c.clone()));
+        }
         let s = self.backend.read()?;
         let (cmd, code, contact, eta, faults, done) = match &mut job.controller {
             Controller::Jump(c) => {
@@ -269,6 +344,24 @@ impl<B: Backend> Executor<B> {
             }
         };
         let i = job.tick;
+        if let (Some(key), Controller::Jump(c)) = (job.recording, &job.controller)
+            && c.phase() != JumpPhase::Prepare
+        {
+            // the thrust began this tick: keep what came before it
+            if let Some((snapshot, controller)) = self.pending.take()
+                && i <= self.cache_samples.len()
+                && i <= samples.len()
+            {
+                self.cache_samples[..i].copy_from_slice(&samples[..i]);
+                self.cache = Some(PrepareCache {
+                    key,
+                    snapshot,
+                    controller,
+                    samples: i,
+                });
+            }
+            job.recording = None;
+        }
         if let Some(slot) = samples.get_mut(i) {
             *slot = sample(&self.robot, &s, cmd, i as f64 * DT_S, code, contact, eta);
         }
@@ -311,6 +404,15 @@ impl<B: Backend> Executor<B> {
             }
         })
     }
+}
+
+/// What makes two jumps' prepare phases identical: their settings.
+fn prepare_key(s: &shm_schema::TaskSettings) -> [u64; 3] {
+    [
+        s.start_height_m.to_bits(),
+        s.thrust_duration_s.to_bits(),
+        s.compensation_force_n.to_bits(),
+    ]
 }
 
 /// A trace sample from what the controller saw and did.

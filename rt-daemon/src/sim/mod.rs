@@ -85,6 +85,22 @@ impl SimOptions {
     }
 }
 
+/// Everything of a [`Simulator`] that changes as it runs (the model aside): restoring it
+/// continues the simulation bit for bit where the snapshot was taken.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimSnapshot {
+    options: SimOptions,
+    state: State,
+    time_s: f64,
+    drives: [Drive; 2],
+    drive_torque: Joints,
+    ground: GroundContact,
+    queue: [Command; MAX_DELAY_TICKS + 1],
+    queue_head: usize,
+    command: Command,
+    rng: SplitMix64,
+}
+
 /// The simulator.
 #[derive(Debug, Clone)]
 pub struct Simulator {
@@ -139,6 +155,37 @@ impl Simulator {
         self.queue_head = 0;
         self.command = Command::SAFE;
         self.rng = SplitMix64::new(self.model.sensors.seed);
+    }
+
+    /// The running state, for [`Simulator::restore`].
+    pub fn snapshot(&self) -> SimSnapshot {
+        SimSnapshot {
+            options: self.options,
+            state: self.state,
+            time_s: self.time_s,
+            drives: self.drives,
+            drive_torque: self.drive_torque,
+            ground: self.ground,
+            queue: self.queue,
+            queue_head: self.queue_head,
+            command: self.command,
+            rng: self.rng,
+        }
+    }
+
+    /// Continues from a snapshot of this simulator (same model).
+    pub fn restore(&mut self, s: &SimSnapshot) {
+        self.substeps_per_tick = Model::substeps_per_tick(s.options.substep_s);
+        self.options = s.options;
+        self.state = s.state;
+        self.time_s = s.time_s;
+        self.drives = s.drives;
+        self.drive_torque = s.drive_torque;
+        self.ground = s.ground;
+        self.queue = s.queue;
+        self.queue_head = s.queue_head;
+        self.command = s.command;
+        self.rng = s.rng;
     }
 
     /// The model.
