@@ -1,5 +1,7 @@
-//! `learner`: learns the paper's tasks with PI² against one or more rt-daemons (issue 4), and
-//! evaluates policies: `learner eval` sends one noiseless rollout and prints its metrics.
+//! `learner`: learns the paper's tasks with PI² against rt-daemons (`learner vertical-jump`
+//! so far), and evaluates policies: `learner eval` sends one noiseless rollout and prints its
+//! metrics. For `--task long-jump` the reported cost is still eq. 8 (the targets of eq. 9–10
+//! come with the long-jump library).
 
 use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
