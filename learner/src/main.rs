@@ -40,9 +40,12 @@ enum Cmd {
         /// Exploration noise σ, rad/s (paper: 1.2 in simulation, 0.7 on the robot).
         #[arg(long, default_value_t = 1.2)]
         noise: f64,
-        /// Seed of the exploration noise.
+        /// Seed of the exploration noise (session k uses seed + k).
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Independent sessions (reported as mean ± std, like the paper's figures).
+        #[arg(long, default_value_t = 1)]
+        sessions: usize,
         /// Start from this policy file instead of the hand-made initial policy.
         #[arg(long)]
         init: Option<PathBuf>,
@@ -118,12 +121,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             reuse,
             noise,
             seed,
+            sessions,
             init,
             robot,
             model,
             out,
             json,
         } => {
+            if sessions == 0 {
+                bail!("--sessions must be at least 1");
+            }
             let initial = match &init {
                 Some(p) => {
                     let f = PolicyFile::load(p)?;
@@ -150,24 +157,33 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let (mut client, _daemon) = connect(&robot, model.as_deref())?;
             let started = std::time::Instant::now();
             let total = rollouts * updates + reuse;
-            let result = learner::learn::learn_vertical_jump(&mut client, &initial, &cfg, |p| {
-                if !json {
-                    eprintln!(
-                        "update {:>3}/{updates}  rollouts {:>4}/{total}  cost {:+.4}  height {:5.1} mm  offset {:+5.1} mm",
-                        p.update,
-                        p.rollouts,
-                        p.metrics.cost,
-                        p.metrics.jump_height_m * 1e3,
-                        p.metrics.touchdown_offset_m * 1e3
-                    );
-                }
-            })?;
+            let mut results = Vec::with_capacity(sessions);
+            for k in 0..sessions {
+                let cfg = learner::learn::SessionConfig {
+                    seed: seed + k as u64,
+                    ..cfg
+                };
+                let r = learner::learn::learn_vertical_jump(&mut client, &initial, &cfg, |p| {
+                    if !json {
+                        eprintln!(
+                            "session {}/{sessions}  update {:>3}/{updates}  rollouts {:>4}/{total}  cost {:+.4}  height {:5.1} mm  offset {:+5.1} mm",
+                            k + 1,
+                            p.update,
+                            p.rollouts,
+                            p.metrics.cost,
+                            p.metrics.jump_height_m * 1e3,
+                            p.metrics.touchdown_offset_m * 1e3
+                        );
+                    }
+                })?;
+                results.push(r);
+            }
             let wall_s = started.elapsed().as_secs_f64();
             let summary = learner::run_dir::write_vertical_jump(
                 &out,
                 &mut client,
                 &initial,
-                &result,
+                &results,
                 &cfg,
                 wall_s,
             )?;

@@ -46,6 +46,7 @@ fn a_short_session_improves_the_jump_and_writes_its_run_directory() {
     }
     let curve = std::fs::read_to_string(out.join("learning_curve.csv")).expect("curve");
     assert_eq!(curve.lines().count(), 1 + 5, "header + initial + 4 updates");
+    assert_eq!(v["sessions"], 1);
     // the learned policy file is a valid policy for learner eval
     let (ok, _, stderr) = learner(&[
         "eval",
@@ -57,4 +58,37 @@ fn a_short_session_improves_the_jump_and_writes_its_run_directory() {
         &robot,
     ]);
     assert!(ok, "{stderr}");
+}
+
+#[test]
+fn several_sessions_are_reported_as_mean_and_std() {
+    let dir = tempfile::tempdir().expect("a temp dir");
+    let out = dir.path().join("run");
+    let robot = unique_robot("sessions");
+    let (ok, stdout, stderr) = learner(&[
+        "vertical-jump",
+        "--updates",
+        "2",
+        "--rollouts",
+        "4",
+        "--reuse",
+        "2",
+        "--sessions",
+        "2",
+        "--robot",
+        &robot,
+        "--out",
+        out.to_str().expect("utf-8"),
+        "--json",
+    ]);
+    assert!(ok, "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(stdout.trim()).expect("JSON");
+    assert_eq!(v["sessions"], 2);
+    assert!(v["final_std"]["cost"].as_f64().expect("a std") >= 0.0);
+    let header = std::fs::read_to_string(out.join("learning_curve.csv")).expect("curve");
+    let header = header.lines().next().expect("a header");
+    assert!(
+        header.contains("cost_mean,cost_std") && header.ends_with("cost_session0,cost_session1"),
+        "{header}"
+    );
 }
