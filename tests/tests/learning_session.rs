@@ -2,31 +2,44 @@
 //! the run directory has its files, the summary its fields, and PI² improved the jump. The
 //! simulator is deterministic and the noise seeded, so the outcome is reproducible.
 
+use std::path::Path;
 use tests::{learner, unique_robot};
+
+/// Runs `learner vertical-jump ARGS --robot R --out OUT --json`; returns the summary.
+fn session(args: &[&str], robot: &str, out: &Path) -> serde_json::Value {
+    let mut all = vec!["vertical-jump"];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&[
+        "--robot",
+        robot,
+        "--out",
+        out.to_str().expect("utf-8"),
+        "--json",
+    ]);
+    let (ok, stdout, stderr) = learner(&all);
+    assert!(ok, "{stderr}");
+    serde_json::from_str(stdout.trim()).expect("JSON")
+}
 
 #[test]
 fn a_short_session_improves_the_jump_and_writes_its_run_directory() {
     let dir = tempfile::tempdir().expect("a temp dir");
     let out = dir.path().join("run");
     let robot = unique_robot("learn");
-    let (ok, stdout, stderr) = learner(&[
-        "vertical-jump",
-        "--updates",
-        "4",
-        "--rollouts",
-        "6",
-        "--reuse",
-        "3",
-        "--seed",
-        "1",
-        "--robot",
+    let v = session(
+        &[
+            "--updates",
+            "4",
+            "--rollouts",
+            "6",
+            "--reuse",
+            "3",
+            "--seed",
+            "1",
+        ],
         &robot,
-        "--out",
-        out.to_str().expect("utf-8"),
-        "--json",
-    ]);
-    assert!(ok, "{stderr}");
-    let v: serde_json::Value = serde_json::from_str(stdout.trim()).expect("JSON");
+        &out,
+    );
     assert_eq!(v["rollouts"], 6 * 4 + 3);
     let (c0, c1) = (
         v["initial"]["cost"].as_f64().expect("cost"),
@@ -65,24 +78,20 @@ fn several_sessions_are_reported_as_mean_and_std() {
     let dir = tempfile::tempdir().expect("a temp dir");
     let out = dir.path().join("run");
     let robot = unique_robot("sessions");
-    let (ok, stdout, stderr) = learner(&[
-        "vertical-jump",
-        "--updates",
-        "2",
-        "--rollouts",
-        "4",
-        "--reuse",
-        "2",
-        "--sessions",
-        "2",
-        "--robot",
+    let v = session(
+        &[
+            "--updates",
+            "2",
+            "--rollouts",
+            "4",
+            "--reuse",
+            "2",
+            "--sessions",
+            "2",
+        ],
         &robot,
-        "--out",
-        out.to_str().expect("utf-8"),
-        "--json",
-    ]);
-    assert!(ok, "{stderr}");
-    let v: serde_json::Value = serde_json::from_str(stdout.trim()).expect("JSON");
+        &out,
+    );
     assert_eq!(v["sessions"], 2);
     assert!(v["final_std"]["cost"].as_f64().expect("a std") >= 0.0);
     let header = std::fs::read_to_string(out.join("learning_curve.csv")).expect("curve");

@@ -95,29 +95,20 @@ pub struct SimSnapshot {
     drives: [Drive; 2],
     drive_torque: Joints,
     ground: GroundContact,
+    /// Commands waiting out the drive delay (ring buffer), and the one in force.
     queue: [Command; MAX_DELAY_TICKS + 1],
     queue_head: usize,
     command: Command,
     rng: SplitMix64,
 }
 
-/// The simulator.
+/// The simulator: a model, what follows from it, and its running state.
 #[derive(Debug, Clone)]
 pub struct Simulator {
     model: Model,
     inertia: Inertia,
-    options: SimOptions,
     substeps_per_tick: usize,
-    state: State,
-    time_s: f64,
-    drives: [Drive; 2],
-    drive_torque: Joints,
-    ground: GroundContact,
-    /// Commands waiting out the drive delay (ring buffer), and the one in force.
-    queue: [Command; MAX_DELAY_TICKS + 1],
-    queue_head: usize,
-    command: Command,
-    rng: SplitMix64,
+    run: SimSnapshot,
 }
 
 impl Simulator {
@@ -128,16 +119,18 @@ impl Simulator {
         let mut sim = Self {
             substeps_per_tick: Model::substeps_per_tick(options.substep_s),
             inertia,
-            options,
-            state: initial,
-            time_s: 0.0,
-            drives: [Drive::new(0.0); 2],
-            drive_torque: Joints::default(),
-            ground: GroundContact::default(),
-            queue: [Command::SAFE; MAX_DELAY_TICKS + 1],
-            queue_head: 0,
-            command: Command::SAFE,
-            rng,
+            run: SimSnapshot {
+                options,
+                state: initial,
+                time_s: 0.0,
+                drives: [Drive::new(0.0); 2],
+                drive_torque: Joints::default(),
+                ground: GroundContact::default(),
+                queue: [Command::SAFE; MAX_DELAY_TICKS + 1],
+                queue_head: 0,
+                command: Command::SAFE,
+                rng,
+            },
             model,
         };
         sim.reset(initial);
@@ -146,46 +139,26 @@ impl Simulator {
 
     /// Back to `state` at t = 0: drives hold the motors where they are, no command pending.
     pub fn reset(&mut self, state: State) {
-        self.state = state;
-        self.time_s = 0.0;
-        self.drives = [Drive::new(state.motor.hip), Drive::new(state.motor.knee)];
-        self.drive_torque = Joints::default();
-        self.ground = GroundContact::default();
-        self.queue = [Command::SAFE; MAX_DELAY_TICKS + 1];
-        self.queue_head = 0;
-        self.command = Command::SAFE;
-        self.rng = SplitMix64::new(self.model.sensors.seed);
+        self.run.state = state;
+        self.run.time_s = 0.0;
+        self.run.drives = [Drive::new(state.motor.hip), Drive::new(state.motor.knee)];
+        self.run.drive_torque = Joints::default();
+        self.run.ground = GroundContact::default();
+        self.run.queue = [Command::SAFE; MAX_DELAY_TICKS + 1];
+        self.run.queue_head = 0;
+        self.run.command = Command::SAFE;
+        self.run.rng = SplitMix64::new(self.model.sensors.seed);
     }
 
     /// The running state, for [`Simulator::restore`].
     pub fn snapshot(&self) -> SimSnapshot {
-        SimSnapshot {
-            options: self.options,
-            state: self.state,
-            time_s: self.time_s,
-            drives: self.drives,
-            drive_torque: self.drive_torque,
-            ground: self.ground,
-            queue: self.queue,
-            queue_head: self.queue_head,
-            command: self.command,
-            rng: self.rng,
-        }
+        self.run
     }
 
     /// Continues from a snapshot of this simulator (same model).
     pub fn restore(&mut self, s: &SimSnapshot) {
         self.substeps_per_tick = Model::substeps_per_tick(s.options.substep_s);
-        self.options = s.options;
-        self.state = s.state;
-        self.time_s = s.time_s;
-        self.drives = s.drives;
-        self.drive_torque = s.drive_torque;
-        self.ground = s.ground;
-        self.queue = s.queue;
-        self.queue_head = s.queue_head;
-        self.command = s.command;
-        self.rng = s.rng;
+        self.run = *s;
     }
 
     /// The model.
@@ -195,44 +168,44 @@ impl Simulator {
 
     /// The options in force.
     pub fn options(&self) -> &SimOptions {
-        &self.options
+        &self.run.options
     }
 
     /// Changes the compensation force (tasks switch it on and off).
     pub fn set_compensation_force(&mut self, force_n: f64) {
-        self.options.compensation_force_n = force_n;
+        self.run.options.compensation_force_n = force_n;
     }
 
     /// The true state.
     pub fn state(&self) -> &State {
-        &self.state
+        &self.run.state
     }
 
     /// Simulated time, s.
     pub fn time_s(&self) -> f64 {
-        self.time_s
+        self.run.time_s
     }
 
     /// The drive torques of the last substep, Nm.
     pub fn drive_torque(&self) -> Joints {
-        self.drive_torque
+        self.run.drive_torque
     }
 
     /// Normal force of the last substep, N.
     pub fn normal_force_n(&self) -> f64 {
-        self.ground.normal_n
+        self.run.ground.normal_n
     }
 
     /// The foot slipped in the last substep.
     pub fn slipping(&self) -> bool {
-        self.ground.slipping
+        self.run.ground.slipping
     }
 
     /// Foot centre in the world, m.
     pub fn foot_centre(&self) -> (f64, f64) {
-        let t = Trig::new(self.state.joint.hip, self.state.joint.knee);
+        let t = Trig::new(self.run.state.joint.hip, self.run.state.joint.knee);
         let (fx, fz) = self.inertia.foot_centre(&t);
-        (self.state.x + fx, self.state.z + fz)
+        (self.run.state.x + fx, self.run.state.z + fz)
     }
 
     /// Foot contact point height above the ground, m.
@@ -248,7 +221,7 @@ impl Simulator {
     /// Total mechanical energy: kinetic (leg and rotors) + gravity + SEA springs, minus the
     /// compensation force's work potential, J. Conserved with drives off, no contact, no stops.
     pub fn energy_j(&self) -> f64 {
-        let s = &self.state;
+        let s = &self.run.state;
         let t = Trig::new(s.joint.hip, s.joint.knee);
         let dq = [s.dx, s.dz, s.joint_vel.hip, s.joint_vel.knee];
         let sea = &self.model.sea;
@@ -259,7 +232,7 @@ impl Simulator {
             + self.inertia.potential_energy(&t, s.z)
             + 0.5 * sea.hip_stiffness_nm_per_rad * dh * dh
             + 0.5 * sea.knee_stiffness_nm_per_rad * dk * dk
-            - self.options.compensation_force_n * s.z
+            - self.run.options.compensation_force_n * s.z
     }
 
     /// Sets the motor-velocity command for the coming ticks (it takes effect after the
@@ -267,20 +240,20 @@ impl Simulator {
     pub fn set_command(&mut self, cmd: Command) {
         let delay = self.model.drive.delay_ticks as usize;
         if delay == 0 {
-            self.command = cmd;
+            self.run.command = cmd;
             return;
         }
-        let n = self.queue.len();
-        self.queue[(self.queue_head + delay) % n] = cmd;
+        let n = self.run.queue.len();
+        self.run.queue[(self.run.queue_head + delay) % n] = cmd;
     }
 
     /// Advances one 1 ms control tick with the command in force.
     pub fn tick(&mut self) {
         if self.model.drive.delay_ticks > 0 {
-            let n = self.queue.len();
-            self.command = self.queue[self.queue_head];
-            self.queue[self.queue_head] = Command::SAFE;
-            self.queue_head = (self.queue_head + 1) % n;
+            let n = self.run.queue.len();
+            self.run.command = self.run.queue[self.run.queue_head];
+            self.run.queue[self.run.queue_head] = Command::SAFE;
+            self.run.queue_head = (self.run.queue_head + 1) % n;
         }
         for _ in 0..self.substeps_per_tick {
             self.substep();
@@ -289,9 +262,9 @@ impl Simulator {
 
     /// One integration substep.
     pub fn substep(&mut self) {
-        let dt = self.options.substep_s;
+        let dt = self.run.options.substep_s;
         let m = &self.model;
-        let s = self.state;
+        let s = self.run.state;
         let t = Trig::new(s.joint.hip, s.joint.knee);
         let mass = self.inertia.mass_matrix(&t);
         let mut q_force = self
@@ -305,7 +278,7 @@ impl Simulator {
         );
         q_force[2] += spring.hip;
         q_force[3] += spring.knee;
-        q_force[1] += self.options.compensation_force_n;
+        q_force[1] += self.run.options.compensation_force_n;
 
         // joint stops
         let js = &m.joint_stops;
@@ -326,7 +299,7 @@ impl Simulator {
 
         // ground contact at the lowest point of the foot; its material velocity includes the
         // shank's rotation (the foot rolls)
-        if self.options.contact {
+        if self.run.options.contact {
             let (_, fz) = self.inertia.foot_centre(&t);
             let j = self.inertia.foot_jacobian(&t);
             let r = m.foot.radius_m;
@@ -334,26 +307,26 @@ impl Simulator {
             let (jzh, jzk) = (j[2], j[3]);
             let vx = s.dx + jxh * s.joint_vel.hip + jxk * s.joint_vel.knee;
             let vz = s.dz + jzh * s.joint_vel.hip + jzk * s.joint_vel.knee;
-            let (ft, fn_) = self.ground.forces(&m.ground, s.z + fz - r, vx, vz, dt);
+            let (ft, fn_) = self.run.ground.forces(&m.ground, s.z + fz - r, vx, vz, dt);
             q_force[0] += ft;
             q_force[1] += fn_;
             q_force[2] += jxh * ft + jzh * fn_;
             q_force[3] += jxk * ft + jzk * fn_;
         }
 
-        let acc = solve_spd4(&mass, &q_force, self.options.lock_x);
+        let acc = solve_spd4(&mass, &q_force, self.run.options.lock_x);
 
         // drives
-        let tau = if self.options.drives {
-            let w = self.command.w_des_radps;
+        let tau = if self.run.options.drives {
+            let w = self.run.command.w_des_radps;
             Joints::new(
-                self.drives[0].torque(&m.drive, w.hip, s.motor.hip, s.motor_vel.hip, dt),
-                self.drives[1].torque(&m.drive, w.knee, s.motor.knee, s.motor_vel.knee, dt),
+                self.run.drives[0].torque(&m.drive, w.hip, s.motor.hip, s.motor_vel.hip, dt),
+                self.run.drives[1].torque(&m.drive, w.knee, s.motor.knee, s.motor_vel.knee, dt),
             )
         } else {
             Joints::default()
         };
-        self.drive_torque = tau;
+        self.run.drive_torque = tau;
         let j_mot = m.sea.motor_inertia_kgm2;
         let motor_acc = Joints::new(
             (tau.hip - spring.hip) / j_mot,
@@ -361,8 +334,8 @@ impl Simulator {
         );
 
         // semi-implicit Euler: velocities first, then positions with the new velocities
-        let st = &mut self.state;
-        if !self.options.lock_x {
+        let st = &mut self.run.state;
+        if !self.run.options.lock_x {
             st.dx += acc[0] * dt;
         } else {
             st.dx = 0.0;
@@ -378,16 +351,16 @@ impl Simulator {
         st.joint.knee += st.joint_vel.knee * dt;
         st.motor.hip += st.motor_vel.hip * dt;
         st.motor.knee += st.motor_vel.knee * dt;
-        self.time_s += dt;
+        self.run.time_s += dt;
     }
 
     /// What the controller reads: the state through the model's sensor noise and quantisation.
     pub fn sensors(&mut self) -> Sensors {
-        let s = self.state;
+        let s = self.run.state;
         let n = self.model.sensors;
         let mut noisy = |v: f64, sd: f64, step: f64| {
             let v = if sd > 0.0 {
-                v + sd * self.rng.normal()
+                v + sd * self.run.rng.normal()
             } else {
                 v
             };
@@ -425,7 +398,7 @@ impl Simulator {
         let geometry = self.model.geometry();
         let q = geometry.inverse(z_m, leg_angle_rad).ok()?;
         let weight = self.model.total_mass_kg() * self.model.gravity_mps2
-            - self.options.compensation_force_n;
+            - self.run.options.compensation_force_n;
         let tau = geometry.torques_for_foot_force(q, nalgebra::Vector2::new(0.0, weight.max(0.0)));
         let sea = &self.model.sea;
         // the static penetration that carries the weight (Hunt–Crossley, no motion)
