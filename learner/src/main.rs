@@ -1,287 +1,332 @@
-//! `learner`: learns the paper's tasks with PI² against rt-daemons (`learner vertical-jump`
-//! so far), and evaluates policies: `learner eval` sends one noiseless rollout and prints its
-//! metrics. For `--task long-jump` the reported cost is still eq. 8 (the targets of eq. 9–10
-//! come with the long-jump library).
+//! `learner`: learns the paper's tasks with PI² against rt-daemons (`vertical-jump`, `hop`,
+//! `long-jump`), plays jumps from a long-jump library (`jump`), and evaluates policies
+//! (`eval`: one noiseless rollout, its metrics).
 
 use anyhow::{Context, bail};
-use clap::{Parser, Subcommand};
-use learner::client::DaemonClient;
-use learner::metrics::{hop_metrics, jump_metrics};
+use clap::Parser;
+use learner::cli::{Cli, Cmd, Learn, Robots};
+use learner::library::{Library, learn_library, learning_order};
 use learner::policy_file::{PolicyFile, PolicyFileError, task_from_name};
-use learner::spawn::SpawnedDaemon;
+use learner::pool::{RolloutPool, connect};
+use learner::progress::Progress;
+use learner::run_dir::{Run, write_atomic, write_run};
+use learner::session::{Checkpoint, SessionConfig, SessionResult, run_session};
+use learner::tasks::{self, LearningTask, LongJumpTask};
 use shm_schema::{Outcome, RolloutRequest, Task};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::Arc;
 use std::time::Duration;
 
-#[derive(Parser)]
-#[command(
-    version,
-    about = "Reinforcement learning of single-legged locomotion (PI²)"
-)]
-struct Cli {
-    #[command(subcommand)]
-    command: Cmd,
+/// What a run directory remembers of its command, for `--resume`.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct RunFile {
+    task: String,
+    config: SessionConfig,
+    sessions: usize,
+    initial: Vec<f64>,
 }
 
-#[derive(Subcommand)]
-enum Cmd {
-    /// Learn the vertical jump with PI² in simulation (section IV-A); writes a run directory.
-    VerticalJump {
-        /// PI² updates.
-        #[arg(long, default_value_t = 30)]
-        updates: usize,
-        /// New rollouts per update (K).
-        #[arg(long, default_value_t = 10)]
-        rollouts: usize,
-        /// Best rollouts of the previous update reused.
-        #[arg(long, default_value_t = 5)]
-        reuse: usize,
-        /// Exploration noise σ, rad/s (paper: 1.2 in simulation, 0.7 on the robot).
-        #[arg(long, default_value_t = 1.2)]
-        noise: f64,
-        /// Seed of the exploration noise (session k uses seed + k).
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Independent sessions (reported as mean ± std, like the paper's figures).
-        #[arg(long, default_value_t = 1)]
-        sessions: usize,
-        /// Start from this policy file instead of the hand-made initial policy.
-        #[arg(long)]
-        init: Option<PathBuf>,
-        /// Robot (daemon) name.
-        #[arg(long, default_value = "leg0")]
-        robot: String,
-        /// Model for a daemon this command starts itself.
-        #[arg(long)]
-        model: Option<PathBuf>,
-        /// The run directory.
-        #[arg(long, default_value = "runs/vertical-jump")]
-        out: PathBuf,
-        /// Print the summary as JSON (and no progress).
-        #[arg(long)]
-        json: bool,
-    },
-    /// Run one noiseless rollout of a policy and print its metrics.
-    Eval {
-        /// The task: vertical-jump, long-jump or hop.
-        #[arg(long)]
-        task: String,
-        /// Policy file (TOML or JSON); default: the task's hand-made initial policy.
-        #[arg(long)]
-        policy: Option<PathBuf>,
-        /// Robot (daemon) name.
-        #[arg(long, default_value = "leg0")]
-        robot: String,
-        /// Model for a daemon this command starts itself (when none answers).
-        #[arg(long)]
-        model: Option<PathBuf>,
-        /// Print one JSON object.
-        #[arg(long)]
-        json: bool,
-        /// Longest wait for the trace, s.
-        #[arg(long, default_value_t = 60.0)]
-        timeout_s: f64,
-    },
-}
-
-/// Connects to the robot's daemon, starting a simulated one if none answers.
-fn connect(
-    robot: &str,
-    model: Option<&std::path::Path>,
-) -> anyhow::Result<(DaemonClient, Option<SpawnedDaemon>)> {
-    let mut client = DaemonClient::connect(robot)?;
-    if client.wait_for_daemon(Duration::from_millis(400)).is_ok() {
-        if model.is_some() {
-            eprintln!(
-                "learner: a daemon already serves `{robot}`; --model applies only to a daemon this command starts"
-            );
+/// Loads a policy file and checks its task is one of `tasks`.
+fn load_policy(path: &Path, tasks: &[Task]) -> anyhow::Result<PolicyFile> {
+    let f = PolicyFile::load(path)?;
+    if !tasks.contains(&f.task) {
+        return Err(PolicyFileError::WrongTask {
+            path: path.into(),
+            found: f.task.name().into(),
+            wanted: tasks[0].name().into(),
         }
-        return Ok((client, None));
+        .into());
     }
-    let mut daemon = SpawnedDaemon::start(robot, model)?;
-    let status = client.wait_for_daemon(Duration::from_secs(15));
-    if status.is_err() {
-        if !daemon.is_running() {
+    Ok(f)
+}
+
+fn timeout(r: &Robots) -> anyhow::Result<Duration> {
+    if !(r.timeout_s.is_finite() && r.timeout_s > 0.0) {
+        bail!("--timeout-s must be positive, got {}", r.timeout_s);
+    }
+    Ok(Duration::from_secs_f64(r.timeout_s))
+}
+
+fn pool(r: &Robots) -> anyhow::Result<RolloutPool> {
+    Ok(RolloutPool::new(&r.robot, r.model.as_deref(), timeout(r)?)?)
+}
+
+/// The session settings of `learn` for `task`.
+fn config(task: &dyn LearningTask, learn: &Learn, default_updates: usize) -> SessionConfig {
+    let mut cfg = SessionConfig::paper(task, learn.updates.unwrap_or(default_updates));
+    cfg.rollouts = learn.rollouts;
+    cfg.reuse = learn.reuse;
+    cfg.seed = learn.seed;
+    if let Some(n) = learn.noise {
+        cfg.noise = match task.task() {
+            // --noise sets the stiffness weights' σ; the lengths keep theirs
+            Task::Hop => {
+                let mut v = task.default_noise();
+                v[1] = n;
+                v
+            }
+            _ => vec![n; task.layout().len()],
+        };
+    }
+    cfg
+}
+
+/// `learner vertical-jump | hop`: sessions of one task, with checkpoints, or their resumption.
+fn learn_sessions(
+    task: Task,
+    learn: Learn,
+    sessions: usize,
+    resume: Option<PathBuf>,
+) -> anyhow::Result<()> {
+    let t: Arc<dyn LearningTask> = Arc::from(tasks::for_task(task));
+    let (out, run) = match &resume {
+        Some(dir) => {
+            let path = dir.join("run.json");
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("--resume: reading {}", path.display()))?;
+            let run: RunFile = serde_json::from_str(&text)
+                .with_context(|| format!("--resume: parsing {}", path.display()))?;
+            if run.task != task.name() {
+                bail!(
+                    "--resume: {} is a {} run, not {}",
+                    dir.display(),
+                    run.task,
+                    task.name()
+                );
+            }
+            (dir.clone(), run)
+        }
+        None => {
+            if sessions == 0 {
+                bail!("--sessions must be at least 1");
+            }
+            let initial = match &learn.init {
+                Some(p) => load_policy(p, &[task])?.parameters,
+                None => PolicyFile::initial(task).parameters,
+            };
+            let out = learn
+                .out
+                .clone()
+                .unwrap_or_else(|| PathBuf::from(format!("runs/{}", task.name())));
+            let run = RunFile {
+                task: task.name().into(),
+                config: config(t.as_ref(), &learn, 30),
+                sessions,
+                initial,
+            };
+            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+            write_atomic(&out, "run.json", &serde_json::to_string_pretty(&run)?)?;
+            (out, run)
+        }
+    };
+    let pool = pool(&learn.robots)?;
+    let total = run.sessions * run.config.rollouts_after(run.config.updates);
+    let mut progress = Progress::new(total as u64, learn.json);
+    let started = std::time::Instant::now();
+    let mut results: Vec<SessionResult> = Vec::with_capacity(run.sessions);
+    for k in 0..run.sessions {
+        let cfg = SessionConfig {
+            seed: run.config.seed + k as u64,
+            ..run.config.clone()
+        };
+        let dir = out.join(format!("session-{k}"));
+        std::fs::create_dir_all(&dir)?;
+        let ckpt = dir.join("checkpoint.json");
+        let previous = if resume.is_some() && ckpt.is_file() {
+            Some(Checkpoint::load(&ckpt)?)
+        } else {
+            None
+        };
+        if let Some(c) = previous.as_ref().filter(|c| c.complete()) {
+            results.push(SessionResult::from_checkpoint(c));
+            continue;
+        }
+        let offset = k * run.config.rollouts_after(run.config.updates);
+        let r = run_session(&pool, &t, &run.initial, &cfg, Some(&ckpt), previous, |p| {
+            progress.point(k, run.sessions, offset, p)
+        })?;
+        results.push(r);
+    }
+    progress.finish();
+    let summary = write_run(
+        &out,
+        &pool,
+        &Run {
+            task: &t,
+            cfg: &run.config,
+            initial: &run.initial,
+            results: &results,
+            wall_s: started.elapsed().as_secs_f64(),
+        },
+    )?;
+    if learn.json {
+        println!("{summary}");
+    } else {
+        eprintln!("wrote {}", out.display());
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    }
+    Ok(())
+}
+
+/// `learner long-jump`: the library.
+fn long_jump(learn: Learn, from: f64, to: f64, step: f64) -> anyhow::Result<()> {
+    if !(from.is_finite() && to.is_finite() && step.is_finite() && step > 0.0)
+        || from > 0.0
+        || to < 0.0
+    {
+        bail!("--from ≤ 0 ≤ --to and a positive --step, got {from}, {to}, {step}");
+    }
+    let start = match &learn.init {
+        Some(p) => load_policy(p, &[Task::VerticalJump, Task::LongJump])?.parameters,
+        None => PolicyFile::initial(Task::VerticalJump).parameters,
+    };
+    let probe = LongJumpTask::new(0.0, None);
+    let cfg = config(&probe, &learn, 3);
+    let targets = learning_order(from, to, step);
+    let out = learn
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("runs/long-jump"));
+    let pool = pool(&learn.robots)?;
+    let per = cfg.rollouts_after(cfg.updates);
+    let mut progress = Progress::new((per * targets.len()) as u64, learn.json);
+    let mut index = std::collections::HashMap::new();
+    for (k, t) in targets.iter().enumerate() {
+        index.insert(t.to_bits(), k);
+    }
+    let summary = learn_library(&out, &pool, &start, &targets, &cfg, |target, p| {
+        let k = index.get(&target.to_bits()).copied().unwrap_or(0);
+        progress.target(target, k * per, p)
+    })?;
+    progress.finish();
+    if learn.json {
+        println!("{summary}");
+    } else {
+        eprintln!("wrote {}", out.display());
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    }
+    Ok(())
+}
+
+/// `learner jump`: one jump from a library.
+fn jump(library: PathBuf, distance: f64, robots: Robots, json: bool) -> anyhow::Result<()> {
+    let lib = Library::load(&library)?;
+    let (params, from) = lib.policy_for(distance)?;
+    let pool = pool(&robots)?;
+    let task: Arc<dyn LearningTask> =
+        Arc::new(LongJumpTask::new(distance, Some(lib.apex_target_m)));
+    let (e, trace) = pool.trace(&task, &params)?;
+    if trace.is_empty() {
+        bail!("the jump returned no trace");
+    }
+    let mut v = e.metrics.to_json();
+    v["distance_m"] = distance.into();
+    v["from_targets_m"] = from.into();
+    if json {
+        println!("{v}");
+    } else {
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    }
+    Ok(())
+}
+
+/// `learner eval`.
+fn eval(
+    task: String,
+    policy: Option<PathBuf>,
+    target: f64,
+    robots: Robots,
+    json: bool,
+) -> anyhow::Result<()> {
+    let task = task_from_name(&task).ok_or_else(|| {
+        anyhow::anyhow!("--task: unknown task `{task}` (expected vertical-jump, long-jump or hop)")
+    })?;
+    let policy_path = policy.clone();
+    let policy = match &policy {
+        Some(p) => load_policy(p, &[task])?,
+        None => PolicyFile::initial(task),
+    };
+    let wait = timeout(&robots)?;
+    let robot = robots.robot.first().context("--robot: no name given")?;
+    let (mut client, _daemon) = connect(robot, robots.model.as_deref())?;
+    let t: Box<dyn LearningTask> = match task {
+        Task::LongJump => Box::new(LongJumpTask::new(target, None)),
+        _ => tasks::for_task(task),
+    };
+    let mut request = RolloutRequest::new(task, 0, &policy.parameters);
+    request.settings = t.settings();
+    let trace = client.rollout(request, wait)?;
+    match trace.outcome {
+        Outcome::Rejected => {
+            let why = trace
+                .rejection
+                .map_or_else(|| "no reason given".to_string(), |r| r.to_string());
+            let src = policy_path
+                .as_ref()
+                .map(|p| format!(" in {}", p.display()))
+                .unwrap_or_default();
+            bail!("the daemon rejected the policy{src}: {why}");
+        }
+        Outcome::Aborted => {
             bail!(
-                "the rt-daemon this command started for `{robot}` exited: {}",
-                daemon.messages().trim()
-            );
+                "the rollout was aborted after {} samples (faults: {})",
+                trace.samples.len(),
+                fault_names(trace.header.faults)
+            )
         }
-        status?;
+        Outcome::Completed => {}
     }
-    Ok((client, Some(daemon)))
+    let e = t
+        .evaluate(&trace.samples)
+        .with_context(|| format!("computing the {}'s metrics", task.name()))?;
+    let mut v = e.metrics.to_json();
+    v["task"] = task.name().into();
+    v["samples"] = trace.samples.len().into();
+    if task == Task::Hop {
+        v["l_td_m"] = policy.parameters[0].into();
+        v["l0_z_m"] = policy.parameters[6].into();
+    }
+    if json {
+        println!("{v}");
+    } else {
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    }
+    Ok(())
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Cmd::VerticalJump {
-            updates,
-            rollouts,
-            reuse,
-            noise,
-            seed,
+            learn,
             sessions,
-            init,
-            robot,
-            model,
-            out,
+            resume,
+        } => learn_sessions(Task::VerticalJump, learn, sessions, resume),
+        Cmd::Hop {
+            learn,
+            sessions,
+            resume,
+        } => learn_sessions(Task::Hop, learn, sessions, resume),
+        Cmd::LongJump {
+            learn,
+            from,
+            to,
+            step,
+        } => long_jump(learn, from, to, step),
+        Cmd::Jump {
+            library,
+            distance,
+            robots,
             json,
-        } => {
-            if sessions == 0 {
-                bail!("--sessions must be at least 1");
-            }
-            let initial = match &init {
-                Some(p) => {
-                    let f = PolicyFile::load(p)?;
-                    if f.task != Task::VerticalJump {
-                        return Err(PolicyFileError::WrongTask {
-                            path: p.clone(),
-                            found: f.task.name().into(),
-                            wanted: Task::VerticalJump.name().into(),
-                        }
-                        .into());
-                    }
-                    f.parameters
-                }
-                None => PolicyFile::initial(Task::VerticalJump).parameters,
-            };
-            let cfg = learner::learn::SessionConfig {
-                updates,
-                rollouts,
-                reuse,
-                noise,
-                seed,
-                ..Default::default()
-            };
-            let (mut client, _daemon) = connect(&robot, model.as_deref())?;
-            let started = std::time::Instant::now();
-            let total = rollouts * updates + reuse;
-            let mut results = Vec::with_capacity(sessions);
-            for k in 0..sessions {
-                let cfg = learner::learn::SessionConfig {
-                    seed: seed + k as u64,
-                    ..cfg
-                };
-                let r = learner::learn::learn_vertical_jump(&mut client, &initial, &cfg, |p| {
-                    if !json {
-                        eprintln!(
-                            "session {}/{sessions}  update {:>3}/{updates}  rollouts {:>4}/{total}  cost {:+.4}  height {:5.1} mm  offset {:+5.1} mm",
-                            k + 1,
-                            p.update,
-                            p.rollouts,
-                            p.metrics.cost,
-                            p.metrics.jump_height_m * 1e3,
-                            p.metrics.touchdown_offset_m * 1e3
-                        );
-                    }
-                })?;
-                results.push(r);
-            }
-            let wall_s = started.elapsed().as_secs_f64();
-            let summary = learner::run_dir::write_vertical_jump(
-                &out,
-                &mut client,
-                &initial,
-                &results,
-                &cfg,
-                wall_s,
-            )?;
-            if json {
-                println!("{summary}");
-            } else {
-                eprintln!("wrote {}", out.display());
-                println!("{}", serde_json::to_string_pretty(&summary)?);
-            }
-        }
+        } => jump(library, distance, robots, json),
         Cmd::Eval {
             task,
             policy,
-            robot,
-            model,
+            target,
+            robots,
             json,
-            timeout_s,
-        } => {
-            let task = task_from_name(&task).ok_or_else(|| {
-                anyhow::anyhow!(
-                    "--task: unknown task `{task}` (expected vertical-jump, long-jump or hop)"
-                )
-            })?;
-            let policy_path = policy.clone();
-            let policy = match &policy {
-                Some(p) => {
-                    let f = PolicyFile::load(p)?;
-                    if f.task != task {
-                        return Err(PolicyFileError::WrongTask {
-                            path: p.clone(),
-                            found: f.task.name().into(),
-                            wanted: task.name().into(),
-                        }
-                        .into());
-                    }
-                    f
-                }
-                None => PolicyFile::initial(task),
-            };
-            if !(timeout_s.is_finite() && timeout_s > 0.0) {
-                bail!("--timeout-s must be positive, got {timeout_s}");
-            }
-            let (mut client, _daemon) = connect(&robot, model.as_deref())?;
-            let request = RolloutRequest::new(task, 0, &policy.parameters);
-            let trace = client.rollout(request, Duration::from_secs_f64(timeout_s))?;
-            match trace.outcome {
-                Outcome::Rejected => {
-                    let why = trace
-                        .rejection
-                        .map_or_else(|| "no reason given".to_string(), |r| r.to_string());
-                    let src = policy_path
-                        .as_ref()
-                        .map(|p| format!(" in {}", p.display()))
-                        .unwrap_or_default();
-                    bail!("the daemon rejected the policy{src}: {why}");
-                }
-                Outcome::Aborted => {
-                    bail!(
-                        "the rollout was aborted after {} samples (faults: {})",
-                        trace.samples.len(),
-                        fault_names(trace.header.faults)
-                    )
-                }
-                Outcome::Completed => {}
-            }
-            let value = match task {
-                Task::VerticalJump | Task::LongJump => {
-                    let m = jump_metrics(&trace.samples, [70.0, 70.0])
-                        .context("computing the jump's metrics")?;
-                    let mut v = serde_json::to_value(m)?;
-                    v["task"] = task.name().into();
-                    v["samples"] = trace.samples.len().into();
-                    v
-                }
-                Task::Hop => {
-                    let hops = shm_schema::TaskSettings::for_task(Task::Hop).hops as usize;
-                    let m = hop_metrics(&trace.samples, hops, hops.saturating_sub(6))
-                        .context("computing the hops' metrics")?;
-                    let mut v = serde_json::to_value(m)?;
-                    v["task"] = task.name().into();
-                    v["l_td_m"] = policy
-                        .parameters
-                        .first()
-                        .copied()
-                        .unwrap_or(f64::NAN)
-                        .into();
-                    v["samples"] = trace.samples.len().into();
-                    v
-                }
-            };
-            if json {
-                println!("{value}");
-            } else {
-                println!("{}", serde_json::to_string_pretty(&value)?);
-            }
-        }
+        } => eval(task, policy, target, robots, json),
     }
-    Ok(())
 }
 
 /// The names of the fault bits of a trace header (controller-core's and the daemon's own).

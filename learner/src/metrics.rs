@@ -14,7 +14,7 @@
 use shm_schema::{TraceSample, phase};
 
 /// What a jump achieved.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct JumpMetrics {
     /// Δz = z_ap − z_lo, m (0 without lift-off).
     pub jump_height_m: f64,
@@ -133,6 +133,8 @@ pub struct Hop {
     pub foot_clearance_m: f64,
     /// Stance duration, s.
     pub stance_time_s: f64,
+    /// Sample indices of the stance, `start..end`.
+    pub stance: (usize, usize),
 }
 
 /// The hops of a trace: each stance and the flight up to the next stance (the last stance
@@ -170,13 +172,14 @@ pub fn hops(t: &[TraceSample]) -> Vec<Hop> {
                 motor_work_j: work,
                 foot_clearance_m: clearance,
                 stance_time_s: (b - a) as f64 * dt,
+                stance: (a, b),
             }
         })
         .collect()
 }
 
 /// What periodic hopping achieved over the evaluated hops.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HopMetrics {
     /// Mean positive motor work per evaluated step, J.
     pub motor_work_per_step_j: f64,
@@ -200,6 +203,15 @@ pub fn hop_metrics(
     skip: usize,
 ) -> Result<HopMetrics, MetricsError> {
     let all = hops(t);
+    hop_metrics_of(&all, hops_wanted, skip)
+}
+
+/// Hopping metrics of already split hops (see [`hop_metrics`]).
+pub fn hop_metrics_of(
+    all: &[Hop],
+    hops_wanted: usize,
+    skip: usize,
+) -> Result<HopMetrics, MetricsError> {
     if all.len() < hops_wanted {
         return Err(MetricsError::TooFewHops {
             found: all.len(),

@@ -1,0 +1,144 @@
+//! The command-line arguments of `learner`.
+
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+/// `learner`.
+#[derive(Parser)]
+#[command(
+    version,
+    about = "Reinforcement learning of single-legged locomotion (PI²)"
+)]
+pub struct Cli {
+    /// The command.
+    #[command(subcommand)]
+    pub command: Cmd,
+}
+
+/// Where the rollouts run.
+#[derive(Args, Clone)]
+pub struct Robots {
+    /// Robot (daemon) names, comma-separated: rollouts are spread over them in parallel.
+    #[arg(long, default_value = "leg0", value_delimiter = ',')]
+    pub robot: Vec<String>,
+    /// Model for the daemons this command starts itself (where none answers).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Longest wait for one trace, s.
+    #[arg(long, default_value_t = 60.0)]
+    pub timeout_s: f64,
+}
+
+/// The settings of a learning run.
+#[derive(Args, Clone)]
+pub struct Learn {
+    /// PI² updates per session (default: 30 for the vertical jump and hopping, 3 per target for
+    /// the long jump).
+    #[arg(long)]
+    pub updates: Option<usize>,
+    /// New rollouts per update (K).
+    #[arg(long, default_value_t = 10)]
+    pub rollouts: usize,
+    /// Best rollouts of the previous update reused.
+    #[arg(long, default_value_t = 5)]
+    pub reuse: usize,
+    /// Exploration noise σ: rad/s for the jumps (paper: 1.2 in simulation, 0.7 on the robot,
+    /// 1.35 for the long jump); N/m of the stiffness weights for hopping (paper: 300).
+    #[arg(long)]
+    pub noise: Option<f64>,
+    /// Seed of the exploration noise (session k uses seed + k).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Start from this policy file instead of the hand-made initial policy.
+    #[arg(long)]
+    pub init: Option<PathBuf>,
+    /// The run directory.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print the summary as JSON on stdout (and no progress bar).
+    #[arg(long)]
+    pub json: bool,
+    /// Where the rollouts run.
+    #[command(flatten)]
+    pub robots: Robots,
+}
+
+/// The commands.
+#[derive(Subcommand)]
+pub enum Cmd {
+    /// Learn the vertical jump from rest (section IV-A); writes a run directory.
+    VerticalJump {
+        /// The run's settings.
+        #[command(flatten)]
+        learn: Learn,
+        /// Independent sessions (reported as mean ± std, like the paper's figures).
+        #[arg(long, default_value_t = 1)]
+        sessions: usize,
+        /// Continue the interrupted run in this directory (its settings are used).
+        #[arg(long, conflicts_with_all = ["init", "out"])]
+        resume: Option<PathBuf>,
+    },
+    /// Learn energy-efficient periodic hopping (section V); writes a run directory.
+    Hop {
+        /// The run's settings.
+        #[command(flatten)]
+        learn: Learn,
+        /// Independent sessions (reported as mean ± std, like the paper's figures).
+        #[arg(long, default_value_t = 1)]
+        sessions: usize,
+        /// Continue the interrupted run in this directory (its settings are used).
+        #[arg(long, conflicts_with_all = ["init", "out"])]
+        resume: Option<PathBuf>,
+    },
+    /// Learn the long-jump library over target foot positions (section IV-B), each target from
+    /// its neighbour's policy, starting at 0 m from the vertical jump (`--init`, default the
+    /// hand-made jump).
+    LongJump {
+        /// The run's settings.
+        #[command(flatten)]
+        learn: Learn,
+        /// Backmost target, m.
+        #[arg(long, default_value_t = -0.4, allow_negative_numbers = true)]
+        from: f64,
+        /// Foremost target, m.
+        #[arg(long, default_value_t = 0.6)]
+        to: f64,
+        /// Spacing of the targets, m.
+        #[arg(long, default_value_t = 0.1)]
+        step: f64,
+    },
+    /// Perform a jump from a long-jump library: the policy of the target nearest below and
+    /// above `--distance`, interpolated; prints the metrics.
+    Jump {
+        /// The library directory (from `learner long-jump --out`).
+        #[arg(long)]
+        library: PathBuf,
+        /// Target foot touchdown position, m (forward positive).
+        #[arg(long, allow_negative_numbers = true)]
+        distance: f64,
+        /// Where the rollout runs.
+        #[command(flatten)]
+        robots: Robots,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run one noiseless rollout of a policy and print its metrics.
+    Eval {
+        /// The task: vertical-jump, long-jump or hop.
+        #[arg(long)]
+        task: String,
+        /// Policy file (TOML or JSON); default: the task's hand-made initial policy.
+        #[arg(long)]
+        policy: Option<PathBuf>,
+        /// Long jump: target foot touchdown position x̂_foot,td of the cost, m.
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        target: f64,
+        /// Where the rollout runs.
+        #[command(flatten)]
+        robots: Robots,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+}

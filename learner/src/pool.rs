@@ -1,0 +1,317 @@
+//! Rollouts on one or more daemons in parallel (`--robot leg0,leg1`): one worker thread per
+//! robot, each with its own iceoryx2 client (and the simulated daemon it started when none
+//! answered). Jobs are handed out as workers become free; results come back in the order asked,
+//! so a session's outcome does not depend on how many daemons ran it (the simulated daemons
+//! are deterministic).
+
+use crate::client::{ClientError, DaemonClient};
+use crate::metrics::MetricsError;
+use crate::spawn::{SpawnError, SpawnedDaemon};
+use crate::tasks::{Evaluation, LearningTask};
+use shm_schema::{Outcome, RolloutRequest, TraceSample};
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{Receiver, Sender, channel};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// Why rollouts could not be run.
+#[derive(Debug, thiserror::Error)]
+pub enum PoolError {
+    /// A daemon could not be reached, or stopped answering.
+    #[error("robot `{robot}`: {source}")]
+    Client {
+        /// The robot.
+        robot: String,
+        /// What went wrong.
+        source: ClientError,
+    },
+    /// A daemon could not be started.
+    #[error("robot `{robot}`: {source}")]
+    Spawn {
+        /// The robot.
+        robot: String,
+        /// What went wrong.
+        source: SpawnError,
+    },
+    /// The daemon this learner started exited.
+    #[error("the rt-daemon started for `{robot}` exited: {log}")]
+    DaemonExited {
+        /// The robot.
+        robot: String,
+        /// What it printed.
+        log: String,
+    },
+    /// The daemon rejected a policy (the learner only sends valid ones: a bug or a mismatch of
+    /// versions).
+    #[error("robot `{robot}` rejected a rollout: {reason}")]
+    Rejected {
+        /// The robot.
+        robot: String,
+        /// Its reason.
+        reason: String,
+    },
+    /// No robot names were given, or the same twice.
+    #[error("{0}")]
+    Robots(String),
+    /// A worker thread ended unexpectedly.
+    #[error("a rollout worker stopped")]
+    WorkerGone,
+}
+
+/// Connects to the robot's daemon, starting a simulated one (with `model`) if none answers
+/// within 0.4 s.
+pub fn connect(
+    robot: &str,
+    model: Option<&Path>,
+) -> Result<(DaemonClient, Option<SpawnedDaemon>), PoolError> {
+    let client_err = |source| PoolError::Client {
+        robot: robot.into(),
+        source,
+    };
+    let mut client = DaemonClient::connect(robot).map_err(client_err)?;
+    if client.wait_for_daemon(Duration::from_millis(400)).is_ok() {
+        if model.is_some() {
+            eprintln!(
+                "learner: a daemon already serves `{robot}`; --model applies only to a daemon this command starts"
+            );
+        }
+        return Ok((client, None));
+    }
+    let mut daemon = SpawnedDaemon::start(robot, model).map_err(|source| PoolError::Spawn {
+        robot: robot.into(),
+        source,
+    })?;
+    if let Err(e) = client.wait_for_daemon(Duration::from_secs(15)) {
+        if !daemon.is_running() {
+            return Err(PoolError::DaemonExited {
+                robot: robot.into(),
+                log: daemon.messages().trim().to_string(),
+            });
+        }
+        return Err(client_err(e));
+    }
+    Ok((client, Some(daemon)))
+}
+
+/// One rollout's result: its evaluation (a failed one for an aborted rollout) and, when asked,
+/// its trace.
+#[derive(Debug, Clone)]
+pub struct RolloutResult {
+    /// The cost and metrics.
+    pub evaluation: Evaluation,
+    /// The samples, when the job asked for them.
+    pub trace: Option<Vec<TraceSample>>,
+}
+
+struct Job {
+    index: usize,
+    task: Arc<dyn LearningTask>,
+    params: Vec<f64>,
+    want_trace: bool,
+    reply: Sender<(usize, Result<RolloutResult, PoolError>)>,
+}
+
+/// Worker threads, one per robot.
+pub struct RolloutPool {
+    jobs: Option<Sender<Job>>,
+    workers: Vec<JoinHandle<()>>,
+    robots: Vec<String>,
+    timeout: Duration,
+}
+
+/// Runs one rollout on `client` and evaluates it.
+fn run_one(
+    client: &mut DaemonClient,
+    job: &Job,
+    timeout: Duration,
+) -> Result<RolloutResult, PoolError> {
+    let mut request = RolloutRequest::new(job.task.task(), 0, &job.params);
+    request.settings = job.task.settings();
+    let task = &job.task;
+    let want = job.want_trace;
+    let r = client
+        .rollout_with(request, timeout, |_, outcome, rejection, samples| {
+            let trace = want.then(|| samples.to_vec());
+            match outcome {
+                Outcome::Completed => {
+                    let e: Result<Evaluation, MetricsError> = task.evaluate(samples);
+                    Ok(RolloutResult {
+                        evaluation: e.unwrap_or_else(|_| task.failed()),
+                        trace,
+                    })
+                }
+                Outcome::Aborted => Ok(RolloutResult {
+                    evaluation: task.failed(),
+                    trace,
+                }),
+                Outcome::Rejected => {
+                    Err(rejection.map_or_else(|| "no reason".to_string(), |r| r.to_string()))
+                }
+            }
+        })
+        .map_err(|source| PoolError::Client {
+            robot: client.robot().into(),
+            source,
+        })?;
+    r.map_err(|reason| PoolError::Rejected {
+        robot: client.robot().into(),
+        reason,
+    })
+}
+
+impl RolloutPool {
+    /// Connects to every robot in `robots` (starting simulated daemons with `model` where none
+    /// answers), in parallel.
+    pub fn new(
+        robots: &[String],
+        model: Option<&Path>,
+        timeout: Duration,
+    ) -> Result<Self, PoolError> {
+        if robots.is_empty() {
+            return Err(PoolError::Robots("no robot name given".into()));
+        }
+        for (i, r) in robots.iter().enumerate() {
+            if robots[..i].contains(r) {
+                return Err(PoolError::Robots(format!("robot `{r}` given twice")));
+            }
+        }
+        let (jobs_tx, jobs_rx) = channel::<Job>();
+        let jobs_rx = Arc::new(Mutex::new(jobs_rx));
+        let (ready_tx, ready_rx) = channel::<Result<(), PoolError>>();
+        let mut workers = Vec::with_capacity(robots.len());
+        for robot in robots {
+            let (robot, model): (String, Option<PathBuf>) = (robot.clone(), model.map(Into::into));
+            let rx = Arc::clone(&jobs_rx);
+            let ready = ready_tx.clone();
+            workers.push(std::thread::spawn(move || {
+                // the daemon (if started here) lives as long as this thread: it gets SIGTERM
+                // when the thread that spawned it ends (PR_SET_PDEATHSIG)
+                let (mut client, _daemon) = match connect(&robot, model.as_deref()) {
+                    Ok(c) => {
+                        let _ = ready.send(Ok(()));
+                        c
+                    }
+                    Err(e) => {
+                        let _ = ready.send(Err(e));
+                        return;
+                    }
+                };
+                worker(&mut client, &rx, timeout);
+            }));
+        }
+        drop(ready_tx);
+        let mut pool = Self {
+            jobs: Some(jobs_tx),
+            workers,
+            robots: robots.to_vec(),
+            timeout,
+        };
+        for _ in 0..robots.len() {
+            match ready_rx.recv() {
+                Ok(Ok(())) => {}
+                Ok(Err(e)) => return Err(e),
+                Err(_) => return Err(PoolError::WorkerGone),
+            }
+        }
+        pool.timeout = timeout;
+        Ok(pool)
+    }
+
+    /// The robots.
+    pub fn robots(&self) -> &[String] {
+        &self.robots
+    }
+
+    /// Runs every parameter vector of `params` (flat, the daemon's order) as one rollout of
+    /// `task`, spread over the robots; results in the order of `params`.
+    pub fn run(
+        &self,
+        task: &Arc<dyn LearningTask>,
+        params: &[Vec<f64>],
+        want_trace: bool,
+    ) -> Result<Vec<RolloutResult>, PoolError> {
+        let jobs = self.jobs.as_ref().ok_or(PoolError::WorkerGone)?;
+        let (reply, results) = channel();
+        for (index, p) in params.iter().enumerate() {
+            jobs.send(Job {
+                index,
+                task: Arc::clone(task),
+                params: p.clone(),
+                want_trace,
+                reply: reply.clone(),
+            })
+            .map_err(|_| PoolError::WorkerGone)?;
+        }
+        drop(reply);
+        let mut out: Vec<Option<RolloutResult>> = vec![None; params.len()];
+        let mut first_error = None;
+        for _ in 0..params.len() {
+            let (i, r) = results.recv().map_err(|_| PoolError::WorkerGone)?;
+            match r {
+                Ok(o) => out[i] = Some(o),
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+        if let Some(e) = first_error {
+            return Err(e);
+        }
+        out.into_iter()
+            .map(|o| o.ok_or(PoolError::WorkerGone))
+            .collect()
+    }
+
+    /// Evaluations only (no traces copied).
+    pub fn evaluate(
+        &self,
+        task: &Arc<dyn LearningTask>,
+        params: &[Vec<f64>],
+    ) -> Result<Vec<Evaluation>, PoolError> {
+        Ok(self
+            .run(task, params, false)?
+            .into_iter()
+            .map(|o| o.evaluation)
+            .collect())
+    }
+
+    /// One rollout with its trace.
+    pub fn trace(
+        &self,
+        task: &Arc<dyn LearningTask>,
+        params: &[f64],
+    ) -> Result<(Evaluation, Vec<TraceSample>), PoolError> {
+        let mut r = self.run(task, &[params.to_vec()], true)?;
+        let o = r.pop().ok_or(PoolError::WorkerGone)?;
+        Ok((o.evaluation, o.trace.unwrap_or_default()))
+    }
+
+    /// Longest wait for one trace.
+    pub fn timeout(&self) -> Duration {
+        self.timeout
+    }
+}
+
+fn worker(client: &mut DaemonClient, jobs: &Mutex<Receiver<Job>>, timeout: Duration) {
+    loop {
+        let job = {
+            let Ok(rx) = jobs.lock() else { return };
+            match rx.recv() {
+                Ok(j) => j,
+                Err(_) => return,
+            }
+        };
+        let r = run_one(client, &job, timeout);
+        let _ = job.reply.send((job.index, r));
+    }
+}
+
+impl Drop for RolloutPool {
+    fn drop(&mut self) {
+        self.jobs = None;
+        for w in self.workers.drain(..) {
+            let _ = w.join();
+        }
+    }
+}

@@ -1,0 +1,316 @@
+//! One learning session of any task: PI² from an initial policy for a number of updates, each
+//! update running the optimizer's rollouts on the pool, then one noiseless rollout of the new
+//! mean (the learning curve). After every update the session's state is checkpointed
+//! atomically; a session resumed from its checkpoint continues exactly where it stopped and
+//! ends with the same result as one that was never interrupted (the exploration noise of
+//! update u is drawn from a generator seeded by (seed, u), so nothing random needs saving).
+
+use crate::optimizer::{Optimizer, Pi2, Pi2State};
+use crate::pi2::Pi2Error;
+use crate::pool::{PoolError, RolloutPool};
+use crate::run_dir::write_atomic;
+use crate::tasks::{LearningTask, Metrics, flatten, split};
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use std::path::Path;
+use std::sync::Arc;
+
+/// Settings of a session.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SessionConfig {
+    /// PI² updates.
+    pub updates: usize,
+    /// New rollouts per update, K.
+    pub rollouts: usize,
+    /// Best rollouts of the previous update reused.
+    pub reuse: usize,
+    /// Exploration noise σ per dimension.
+    pub noise: Vec<f64>,
+    /// Seed of the exploration noise.
+    pub seed: u64,
+}
+
+impl SessionConfig {
+    /// The paper's settings for `task`: K = 10, 5 reused, the task's σ, `updates` updates.
+    pub fn paper(task: &dyn LearningTask, updates: usize) -> Self {
+        Self {
+            updates,
+            rollouts: 10,
+            reuse: 5,
+            noise: task.default_noise(),
+            seed: 1,
+        }
+    }
+
+    /// Exploration rollouts after `updates` updates.
+    pub fn rollouts_after(&self, updates: usize) -> usize {
+        if updates == 0 {
+            0
+        } else {
+            self.rollouts * updates + self.reuse
+        }
+    }
+
+    fn check(&self, task: &dyn LearningTask) -> Result<(), LearnError> {
+        if self.rollouts == 0 {
+            return Err(LearnError::Config("--rollouts must be at least 1".into()));
+        }
+        if self.noise.len() != task.layout().len()
+            || !self.noise.iter().all(|s| s.is_finite() && *s > 0.0)
+        {
+            return Err(LearnError::Config(format!(
+                "the noise must be positive and finite, one value per dimension ({}), got {:?}",
+                task.layout().len(),
+                self.noise
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// One point of the learning curve: the noiseless rollout after an update.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CurvePoint {
+    /// Update number (0: the initial policy).
+    pub update: usize,
+    /// Exploration rollouts run so far (not counting the noiseless ones).
+    pub rollouts: usize,
+    /// The noiseless rollout's total cost.
+    pub cost: f64,
+    /// Its metrics.
+    pub metrics: Metrics,
+    /// The mean θ it ran (flat, the daemon's order).
+    pub theta: Vec<f64>,
+}
+
+/// What a session leaves in its checkpoint after every update.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Checkpoint {
+    /// The task's name.
+    pub task: String,
+    /// The settings.
+    pub config: SessionConfig,
+    /// The initial parameters (flat).
+    pub initial: Vec<f64>,
+    /// The optimizer's state.
+    pub state: Pi2State,
+    /// The learning curve so far.
+    pub curve: Vec<CurvePoint>,
+}
+
+impl Checkpoint {
+    /// Reads a checkpoint file.
+    pub fn load(path: &Path) -> Result<Self, LearnError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| LearnError::Checkpoint(format!("{}: {e}", path.display())))?;
+        serde_json::from_str(&text)
+            .map_err(|e| LearnError::Checkpoint(format!("{}: {e}", path.display())))
+    }
+
+    /// Whether the session it belongs to has done all its updates.
+    pub fn complete(&self) -> bool {
+        self.state.updates >= self.config.updates
+    }
+}
+
+/// The result of a session.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SessionResult {
+    /// The learned parameters (flat, the daemon's order).
+    pub theta: Vec<f64>,
+    /// The learning curve from the initial policy on.
+    pub curve: Vec<CurvePoint>,
+    /// Exploration rollouts run.
+    pub rollouts: usize,
+}
+
+impl SessionResult {
+    /// The session a complete checkpoint describes.
+    pub fn from_checkpoint(c: &Checkpoint) -> Self {
+        Self {
+            theta: flatten(&c.state.theta),
+            curve: c.curve.clone(),
+            rollouts: c.config.rollouts_after(c.state.updates),
+        }
+    }
+}
+
+/// Why a session failed.
+#[derive(Debug, thiserror::Error)]
+pub enum LearnError {
+    /// Rollouts could not be run.
+    #[error(transparent)]
+    Pool(#[from] PoolError),
+    /// PI² failed.
+    #[error(transparent)]
+    Pi2(#[from] Pi2Error),
+    /// The settings are unusable.
+    #[error("{0}")]
+    Config(String),
+    /// A checkpoint could not be read, written, or does not fit.
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
+}
+
+/// The generator of update `update`'s exploration noise.
+fn update_rng(seed: u64, update: usize) -> StdRng {
+    // SplitMix64 of (seed, update): independent streams per update
+    let mut z = seed
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(update as u64 + 1);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    StdRng::seed_from_u64(z ^ (z >> 31))
+}
+
+/// Runs (or, from `resume`, continues) a session of `task` from `initial`, checkpointing to
+/// `checkpoint` after every update when given. `progress` sees every curve point.
+pub fn run_session(
+    pool: &RolloutPool,
+    task: &Arc<dyn LearningTask>,
+    initial: &[f64],
+    cfg: &SessionConfig,
+    checkpoint: Option<&Path>,
+    resume: Option<Checkpoint>,
+    mut progress: impl FnMut(&CurvePoint),
+) -> Result<SessionResult, LearnError> {
+    cfg.check(task.as_ref())?;
+    let layout = task.layout();
+    if initial.len() != layout.iter().sum::<usize>() {
+        return Err(LearnError::Config(format!(
+            "the {} has {} parameters, {} given",
+            task.task().name(),
+            layout.iter().sum::<usize>(),
+            initial.len()
+        )));
+    }
+    let ranges: Vec<(f64, f64)> = (0..layout.len()).map(|d| task.range(d)).collect();
+    let mut opt = Pi2::new(
+        task.dimensions(),
+        split(initial, &layout),
+        cfg.noise.clone(),
+        ranges,
+        cfg.rollouts,
+        cfg.reuse,
+    )?;
+    let point = |update: usize, e: crate::tasks::Evaluation, theta: Vec<f64>| CurvePoint {
+        update,
+        rollouts: cfg.rollouts_after(update),
+        cost: e.cost(),
+        metrics: e.metrics,
+        theta,
+    };
+    let mut curve = match resume {
+        Some(c) => {
+            if c.task != task.task().name() || &c.config != cfg || c.initial != initial {
+                return Err(LearnError::Checkpoint(
+                    "it belongs to another task, settings or initial policy".into(),
+                ));
+            }
+            opt = opt.with_state(c.state)?;
+            c.curve
+        }
+        None => {
+            let e = pool.evaluate(task, &[initial.to_vec()])?;
+            let e = e.into_iter().next().ok_or(PoolError::WorkerGone)?;
+            vec![point(0, e, initial.to_vec())]
+        }
+    };
+    for p in &curve {
+        progress(p);
+    }
+    let save = |opt: &Pi2, curve: &[CurvePoint]| -> Result<(), LearnError> {
+        let Some(path) = checkpoint else {
+            return Ok(());
+        };
+        let c = Checkpoint {
+            task: task.task().name().into(),
+            config: cfg.clone(),
+            initial: initial.to_vec(),
+            state: opt.state().clone(),
+            curve: curve.to_vec(),
+        };
+        let text = serde_json::to_string(&c).map_err(|e| LearnError::Checkpoint(e.to_string()))?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let name = path
+            .file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or("checkpoint.json");
+        write_atomic(dir, name, &text)
+            .map_err(|e| LearnError::Checkpoint(format!("{}: {e}", path.display())))
+    };
+    if opt.state().updates == 0 {
+        save(&opt, &curve)?;
+    }
+    for u in (opt.state().updates + 1)..=cfg.updates {
+        let mut rng = update_rng(cfg.seed, u);
+        let asked: Vec<Vec<f64>> = opt.ask(&mut rng).iter().map(|p| flatten(p)).collect();
+        let evals = pool.evaluate(task, &asked)?;
+        opt.tell(&evals)?;
+        let mean = flatten(opt.mean());
+        let e = pool.evaluate(task, &[mean.clone()])?;
+        let e = e.into_iter().next().ok_or(PoolError::WorkerGone)?;
+        let p = point(u, e, mean);
+        progress(&p);
+        curve.push(p);
+        save(&opt, &curve)?;
+    }
+    Ok(SessionResult {
+        theta: flatten(opt.mean()),
+        rollouts: cfg.rollouts_after(opt.state().updates),
+        curve,
+    })
+}
+
+/// The rollout count at which the learning curve comes within 5 % of its total improvement of
+/// the final cost and stays there.
+pub fn converged_at_rollout(curve: &[CurvePoint]) -> usize {
+    let (Some(first), Some(last)) = (curve.first(), curve.last()) else {
+        return 0;
+    };
+    let band = 0.05 * (first.cost - last.cost).abs();
+    let mut at = last.rollouts;
+    for p in curve.iter().rev() {
+        if (p.cost - last.cost).abs() <= band {
+            at = p.rollouts;
+        } else {
+            break;
+        }
+    }
+    at
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn update_streams_differ_and_repeat() {
+        use rand::RngExt;
+        let a: u64 = update_rng(1, 1).random();
+        let b: u64 = update_rng(1, 2).random();
+        let c: u64 = update_rng(2, 1).random();
+        assert_ne!(a, b);
+        assert_ne!(a, c);
+        assert_eq!(a, update_rng(1, 1).random::<u64>());
+    }
+
+    #[test]
+    fn convergence_is_where_the_curve_settles() {
+        let p = |update, rollouts, cost| CurvePoint {
+            update,
+            rollouts,
+            cost,
+            metrics: Metrics::Failed { cost },
+            theta: vec![],
+        };
+        let curve = [
+            p(0, 0, 0.0),
+            p(1, 15, -0.5),
+            p(2, 25, -0.97),
+            p(3, 35, -1.0),
+            p(4, 45, -0.99),
+        ];
+        assert_eq!(converged_at_rollout(&curve), 25);
+    }
+}

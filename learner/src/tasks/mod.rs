@@ -1,0 +1,177 @@
+//! The paper's three learning tasks as PI² sees them: the policy's dimensions over the phase
+//! axis (time for the jumps, η bins for hopping), the exploration noise, the parameter ranges,
+//! and the cost of a rollout computed from its trace (immediate cost per phase step and
+//! terminal cost). The session loop ([`crate::session`]) is the same for all of them.
+
+mod hop;
+mod long_jump;
+mod vertical_jump;
+
+pub use hop::{ETA_BINS, HopTask};
+pub use long_jump::{LongJumpMetrics, LongJumpTask};
+pub use vertical_jump::VerticalJumpTask;
+
+use crate::features::basis_matrix;
+use crate::metrics::{HopMetrics, JumpMetrics, MetricsError};
+use crate::pi2::Dimension;
+use controller_core::basis::GaussianBasis;
+use shm_schema::{Task, TaskSettings, TraceSample};
+
+/// The cost of one rollout, split as PI² needs it, and the task's metrics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Evaluation {
+    /// Immediate cost per phase step, q\[i\] (N values).
+    pub q: Vec<f64>,
+    /// Terminal cost φ.
+    pub phi: f64,
+    /// What the rollout achieved.
+    pub metrics: Metrics,
+}
+
+impl Evaluation {
+    /// The total cost φ + Σ q (the cost-to-go from the first step without control cost).
+    pub fn cost(&self) -> f64 {
+        self.phi + self.q.iter().sum::<f64>()
+    }
+}
+
+/// What a rollout achieved, per task.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Metrics {
+    /// A vertical jump (eq. 6–8).
+    Jump(JumpMetrics),
+    /// A long jump to a target (eq. 9–10).
+    LongJump(LongJumpMetrics),
+    /// Periodic hopping (eq. 13–14).
+    Hop(HopMetrics),
+    /// The rollout was aborted (a fault) or gave no metrics; it costs `cost`.
+    Failed {
+        /// The cost given to it.
+        cost: f64,
+    },
+}
+
+impl Metrics {
+    /// The metrics as the JSON object of `learner eval` and the summaries.
+    pub fn to_json(&self) -> serde_json::Value {
+        let v = match self {
+            Metrics::Jump(m) => serde_json::to_value(m),
+            Metrics::LongJump(m) => serde_json::to_value(m),
+            Metrics::Hop(m) => serde_json::to_value(m),
+            Metrics::Failed { cost } => Ok(serde_json::json!({ "failed": true, "cost": cost })),
+        };
+        v.unwrap_or(serde_json::Value::Null)
+    }
+}
+
+/// A task PI² can learn.
+pub trait LearningTask: Send + Sync {
+    /// The task the daemon runs.
+    fn task(&self) -> Task;
+    /// The task settings sent with every request.
+    fn settings(&self) -> TaskSettings;
+    /// The policy's dimensions: parameters per dimension (their sum is the task's parameter
+    /// count, in the order the daemon expects).
+    fn layout(&self) -> Vec<usize>;
+    /// The PI² dimensions (basis over the phase axis and control cost).
+    fn dimensions(&self) -> Vec<Dimension>;
+    /// The default exploration noise σ per dimension.
+    fn default_noise(&self) -> Vec<f64>;
+    /// The admissible range of a parameter of dimension `dim` (the daemon's limits).
+    fn range(&self, dim: usize) -> (f64, f64);
+    /// The cost and metrics of a completed rollout's trace.
+    fn evaluate(&self, samples: &[TraceSample]) -> Result<Evaluation, MetricsError>;
+    /// The cost of an aborted rollout or one without metrics (worse than any real one).
+    fn failed_cost(&self) -> f64;
+    /// A failed rollout's evaluation.
+    fn failed(&self) -> Evaluation {
+        let n = self.dimensions().first().map_or(0, |d| d.basis.len());
+        Evaluation {
+            q: vec![0.0; n],
+            phi: self.failed_cost(),
+            metrics: Metrics::Failed {
+                cost: self.failed_cost(),
+            },
+        }
+    }
+}
+
+/// The task object for `task` with the paper's defaults.
+pub fn for_task(task: Task) -> Box<dyn LearningTask> {
+    match task {
+        Task::VerticalJump => Box::new(VerticalJumpTask::default()),
+        Task::LongJump => Box::new(LongJumpTask::new(0.0, None)),
+        Task::Hop => Box::new(HopTask),
+    }
+}
+
+/// Splits a flat parameter vector into dimensions of `layout`.
+pub fn split(flat: &[f64], layout: &[usize]) -> Vec<Vec<f64>> {
+    let mut out = Vec::with_capacity(layout.len());
+    let mut at = 0;
+    for &n in layout {
+        out.push(flat[at..(at + n).min(flat.len())].to_vec());
+        at += n;
+    }
+    out
+}
+
+/// The parameters of all dimensions, flat (the daemon's order).
+pub fn flatten(theta: &[Vec<f64>]) -> Vec<f64> {
+    theta.iter().flatten().copied().collect()
+}
+
+/// The jump policies' dimensions: hip and knee, 5 Gaussians over the thrust, 1 ms steps.
+fn jump_dimensions(thrust_duration_s: f64) -> Vec<Dimension> {
+    let m = controller_core::jump::JUMP_BASIS_PER_JOINT;
+    let basis = GaussianBasis::new(0.0, thrust_duration_s, m).expect("a valid thrust basis");
+    let steps = (thrust_duration_s / 1e-3).round() as usize;
+    let phases: Vec<f64> = (0..steps).map(|i| i as f64 * 1e-3).collect();
+    let g = basis_matrix(&basis, &phases);
+    vec![
+        Dimension {
+            basis: g.clone(),
+            control_cost: 0.0,
+        },
+        Dimension {
+            basis: g,
+            control_cost: 0.0,
+        },
+    ]
+}
+
+/// SEA spring stiffness (Nm/rad) used for the stored-energy figure of the jump metrics.
+pub const SPRING_STIFFNESS: [f64; 2] = [70.0, 70.0];
+
+/// Jump metrics of a trace (shared by both jump tasks).
+fn jump(samples: &[TraceSample]) -> Result<JumpMetrics, MetricsError> {
+    crate::metrics::jump_metrics(samples, SPRING_STIFFNESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn layouts_match_the_daemons_parameter_counts() {
+        for task in [Task::VerticalJump, Task::LongJump, Task::Hop] {
+            let t = for_task(task);
+            assert_eq!(t.layout().iter().sum::<usize>(), task.parameter_count());
+            let dims = t.dimensions();
+            assert_eq!(dims.len(), t.layout().len());
+            for (d, n) in dims.iter().zip(t.layout()) {
+                assert!(d.basis.iter().all(|row| row.len() == n));
+            }
+            assert_eq!(t.default_noise().len(), dims.len());
+        }
+    }
+
+    #[test]
+    fn split_and_flatten_are_inverse() {
+        let flat = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
+        let s = split(&flat, &[1, 5, 1]);
+        assert_eq!(s, vec![vec![1.0], vec![2.0, 3.0, 4.0, 5.0, 6.0], vec![7.0]]);
+        assert_eq!(flatten(&s), flat.to_vec());
+    }
+}

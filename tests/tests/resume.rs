@@ -1,0 +1,99 @@
+//! Checkpoint and resume: a learning run killed (SIGKILL) in the middle and resumed with
+//! `--resume` ends with exactly the policy and learning curve of the same run uninterrupted.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+use tests::{bin, learner, unique_robot};
+
+const ARGS: [&str; 10] = [
+    "vertical-jump",
+    "--updates",
+    "40",
+    "--rollouts",
+    "5",
+    "--reuse",
+    "2",
+    "--sessions",
+    "2",
+    "--json",
+];
+
+fn updates_in(checkpoint: &Path) -> usize {
+    std::fs::read_to_string(checkpoint)
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v["state"]["updates"].as_u64())
+        .unwrap_or(0) as usize
+}
+
+#[test]
+fn a_killed_run_resumes_to_the_uninterrupted_result() {
+    let dir = tempfile::tempdir().expect("a temp dir");
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+
+    let mut args = ARGS.to_vec();
+    let robot_a = unique_robot("resume-a");
+    args.extend_from_slice(&["--robot", &robot_a, "--out", a.to_str().expect("utf-8")]);
+    let (ok, _, stderr) = learner(&args);
+    assert!(ok, "{stderr}");
+
+    // the same run, killed once the first session has checkpointed a few updates
+    let mut args = ARGS.to_vec();
+    let robot_b = unique_robot("resume-b");
+    args.extend_from_slice(&["--robot", &robot_b, "--out", b.to_str().expect("utf-8")]);
+    let mut child = Command::new(bin("learner"))
+        .args(&args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("learner starts");
+    let ckpt = b.join("session-0").join("checkpoint.json");
+    let start = Instant::now();
+    while updates_in(&ckpt) < 3 {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no checkpoint appeared"
+        );
+        std::thread::sleep(Duration::from_micros(500));
+    }
+    child.kill().expect("killed");
+    let _ = child.wait();
+    let done = updates_in(&ckpt);
+    assert!(
+        !b.join("summary.json").exists() && done < 40,
+        "the run finished before it was killed ({done} updates): the test proves nothing"
+    );
+
+    let robot_c = unique_robot("resume-c");
+    let (ok, _, stderr) = learner(&[
+        "vertical-jump",
+        "--resume",
+        b.to_str().expect("utf-8"),
+        "--robot",
+        &robot_c,
+        "--json",
+    ]);
+    assert!(ok, "{stderr}");
+    for f in ["policy.toml", "learning_curve.csv"] {
+        let (x, y) = (
+            std::fs::read_to_string(a.join(f)).expect("uninterrupted"),
+            std::fs::read_to_string(b.join(f)).expect("resumed"),
+        );
+        assert_eq!(x, y, "{f} differs after resuming from update {done}");
+    }
+}
+
+#[test]
+fn resume_refuses_a_directory_without_a_run() {
+    let dir = tempfile::tempdir().expect("a temp dir");
+    let (ok, _, stderr) = learner(&[
+        "vertical-jump",
+        "--resume",
+        dir.path().to_str().expect("utf-8"),
+        "--robot",
+        &unique_robot("resume-none"),
+    ]);
+    assert!(!ok);
+    assert!(stderr.contains("run.json"), "{stderr}");
+}
