@@ -248,7 +248,7 @@ pub fn run_session(
         let evals = pool.evaluate(task, &asked)?;
         opt.tell(&evals)?;
         let mean = flatten(opt.mean());
-        let e = pool.evaluate(task, &[mean.clone()])?;
+        let e = pool.evaluate(task, std::slice::from_ref(&mean))?;
         let e = e.into_iter().next().ok_or(PoolError::WorkerGone)?;
         let p = point(u, e, mean);
         progress(&p);
