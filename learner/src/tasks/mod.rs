@@ -7,9 +7,9 @@ mod hop;
 mod long_jump;
 mod vertical_jump;
 
-pub use hop::{ETA_BINS, HopTask};
-pub use long_jump::{LongJumpMetrics, LongJumpTask};
-pub use vertical_jump::VerticalJumpTask;
+pub use hop::{ETA_BINS, EVALUATED_HOPS, FAILED_HOP_COST, HopTask, eta_centres};
+pub use long_jump::{DEFAULT_APEX_HEIGHT_M, FAILED_LONG_JUMP_COST, LongJumpMetrics, LongJumpTask};
+pub use vertical_jump::{FAILED_JUMP_COST, VerticalJumpTask};
 
 use crate::features::basis_matrix;
 use crate::metrics::{HopMetrics, JumpMetrics, MetricsError};
