@@ -1,0 +1,24 @@
+#![doc = include_str!("../README.md")]
+#![no_std]
+#![warn(missing_docs)]
+
+pub mod bus;
+pub mod busload;
+pub mod cia402;
+pub mod cob;
+pub mod cyclic;
+pub mod emcy;
+pub mod frame;
+pub mod memory_bus;
+pub mod message;
+pub mod nmt;
+pub mod od;
+pub mod pdo;
+pub mod sdo;
+pub mod sync;
+pub mod units;
+
+pub use cob::{Cob, CobError, NodeId, PdoNumber};
+pub use frame::{Frame, FrameError, Payload};
+pub use message::{DecodeError, Message};
+pub use od::{ObjectId, Value};
