@@ -192,6 +192,8 @@ pub struct JumpController {
     phase: JumpPhase,
     phase_time_s: f64,
     still_time_s: f64,
+    /// Consecutive thrust ticks with the foot above the lift-off height.
+    airborne_ticks: u8,
     contact: ContactDetector,
     safety: Safety,
     record: JumpRecord,
@@ -264,6 +266,7 @@ impl JumpController {
             phase: JumpPhase::Prepare,
             phase_time_s: 0.0,
             still_time_s: 0.0,
+            airborne_ticks: 0,
             record: JumpRecord::default(),
             ramp_from: start_posture,
         })
@@ -343,9 +346,18 @@ impl JumpController {
             }
             JumpPhase::Thrust => {
                 self.record.min_z_thrust_m = self.record.min_z_thrust_m.min(s.z_m);
-                let lifted = !self.contact.in_contact()
-                    && s.dz_mps > 0.0
-                    && foot_height >= c.contact.min_lift_off_height_m;
+                // the foot off the ground for the debounce time ends the thrust whatever the
+                // knee's deflection says and whichever way the base moves: a jump from rest
+                // keeps its foot down until it jumps (otherwise PI² learns to step the foot
+                // forward during the countermovement, a hop inside the "thrust")
+                let off_ground = foot_height >= c.contact.min_lift_off_height_m;
+                self.airborne_ticks = if off_ground {
+                    self.airborne_ticks.saturating_add(1)
+                } else {
+                    0
+                };
+                let lifted = (!self.contact.in_contact() && s.dz_mps > 0.0 && off_ground)
+                    || self.airborne_ticks >= c.contact.debounce_ticks.max(1);
                 if lifted || self.phase_time_s > c.thrust_duration_s {
                     self.record.lift_off = lifted;
                     self.record.left_ground = lifted;
@@ -410,6 +422,7 @@ impl JumpController {
         self.record.x0_m = s.x_m;
         self.record.z0_m = s.z_m;
         self.record.min_z_thrust_m = s.z_m;
+        self.airborne_ticks = 0;
         self.record.x_foot_thrust_start_m = s.x_m + self.config.geometry.foot_centre(s.joint_rad).x;
         self.enter(JumpPhase::Thrust);
     }

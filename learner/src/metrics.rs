@@ -73,10 +73,10 @@ pub fn jump_metrics(t: &[TraceSample], stiffness: [f64; 2]) -> Result<JumpMetric
         .position(|s| s.phase == phase::THRUST)
         .ok_or(MetricsError::NoThrust)?;
     let (x0, z0, t0) = (t[start].base_m[0], t[start].base_m[1], t[start].t_s);
-    // the controller's lift-off: the first flight sample without contact, foot off the ground
-    let lo = (start..t.len()).find(|&i| {
-        t[i].phase == phase::FLIGHT && t[i].contact == 0 && t[i].foot_m[1] >= LIFT_OFF_FOOT_HEIGHT_M
-    });
+    // lift-off: the first flight sample with the foot off the ground (the controller leaves
+    // the thrust when the foot is up, whatever the knee's deflection says)
+    let lo = (start..t.len())
+        .find(|&i| t[i].phase == phase::FLIGHT && t[i].foot_m[1] >= LIFT_OFF_FOOT_HEIGHT_M);
     let min_z = t[start..lo.unwrap_or(t.len())]
         .iter()
         .filter(|s| s.phase == phase::THRUST)
