@@ -570,6 +570,39 @@ mod tests {
         assert!(c.faults() == Faults::NONE);
     }
 
+    /// The foot lifted during the countermovement (base moving down, the knee spring still
+    /// loaded, so the deflection says "contact"): the thrust ends there, no step inside it.
+    #[test]
+    fn a_foot_off_the_ground_ends_the_thrust_even_with_the_knee_loaded() {
+        let cfg = JumpConfig::default();
+        let mut c =
+            JumpController::new(cfg, initial_jump_policy(cfg.thrust_duration_s)).expect("valid");
+        let s = standing(&c);
+        for _ in 0..101 {
+            c.step(&s, 1e-3);
+        }
+        assert_eq!(c.phase(), JumpPhase::Thrust);
+        let mut skip = s;
+        skip.dz_mps = -0.3;
+        skip.z_m += 0.015; // the foot 1.5 cm up, the knee deflection unchanged
+        c.step(&skip, 1e-3);
+        assert_eq!(
+            c.phase(),
+            JumpPhase::Thrust,
+            "debounced: one tick is not enough"
+        );
+        c.step(&s, 1e-3);
+        c.step(&skip, 1e-3);
+        assert_eq!(
+            c.phase(),
+            JumpPhase::Thrust,
+            "the count restarts on the ground"
+        );
+        c.step(&skip, 1e-3);
+        assert_eq!(c.phase(), JumpPhase::Flight);
+        assert!(c.record().lift_off);
+    }
+
     #[test]
     fn rejects_a_policy_of_the_wrong_shape() {
         let p = Policy::new(&[PolicyDim::scalar(1.0)]).expect("fits");
