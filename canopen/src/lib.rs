@@ -2,6 +2,9 @@
 #![no_std]
 #![warn(missing_docs)]
 
+#[cfg(feature = "std")]
+extern crate std;
+
 pub mod bus;
 pub mod busload;
 pub mod cia402;
@@ -9,12 +12,16 @@ pub mod cob;
 pub mod cyclic;
 pub mod emcy;
 pub mod frame;
+pub mod master;
 pub mod memory_bus;
 pub mod message;
 pub mod nmt;
+pub mod node;
 pub mod od;
 pub mod pdo;
 pub mod sdo;
+#[cfg(feature = "socketcan")]
+pub mod socket;
 pub mod sync;
 pub mod units;
 
