@@ -1,5 +1,5 @@
 //! The hardware boundary: what the RT loop needs from the robot, whatever it is. Implemented by
-//! the simulator ([`SimBackend`]), later by the CAN backend and by test doubles.
+//! the simulator ([`SimBackend`]), the CAN drives ([`crate::can::CanBackend`]) and test doubles.
 
 use crate::sim::Simulator;
 use controller_core::{Command, Sensors};
@@ -68,6 +68,18 @@ pub trait Backend {
     fn write(&mut self, cmd: &Command) -> Result<(), Self::Error>;
     /// Lets one tick pass (the simulator integrates it; hardware waits for it).
     fn advance(&mut self) -> Result<(), Self::Error>;
+    /// The operator's reset command: leave the backend's own safe state (the CAN master's
+    /// fault), if it has one.
+    fn reset(&mut self) {}
+    /// The backend's latched fault as a number for the status (0: none; for CAN the
+    /// `MasterFault` code, kind in bits 8–15 and node in 0–7).
+    fn fault_code(&self) -> u32 {
+        0
+    }
+    /// Input the backend counted and did not trust since start (saturating).
+    fn untrusted_input(&self) -> u32 {
+        0
+    }
 }
 
 /// The simulator's error.

@@ -1,10 +1,12 @@
-//! The leg's real-time daemon as a library: backends (the in-process simulator, later the CAN
-//! drives), scripted simulation scenarios, and — with the IPC issue — the 1 kHz loop.
+//! The leg's real-time daemon as a library: backends (the in-process simulator, the CANopen
+//! drives), scripted simulation scenarios, the 1 kHz loop and its iceoryx2 I/O.
 #![warn(missing_docs)]
 
 pub mod alloc_count;
 pub mod backend;
+pub mod can;
 pub mod daemon;
+pub mod emulator;
 pub mod rollout;
 pub mod scenario;
 pub mod sim;

@@ -6,6 +6,8 @@
 //! - `latency` measures the loop's wake-up latency;
 //! - `rollout` runs one rollout of a controller (the jump from rest or periodic hopping) in
 //!   closed loop on the simulator, writes its trace and prints what the controller measured.
+//! - `emulate-can` puts the emulated CAN nodes (two CiA 402 drives, the CiA 406 base encoder)
+//!   and the simulator behind them on a SocketCAN interface.
 
 use anyhow::{Context, bail};
 use clap::{Parser, Subcommand, ValueEnum};
@@ -43,6 +45,8 @@ enum Task {
 enum BackendKind {
     /// The in-process simulator.
     Sim,
+    /// The CANopen drives and base encoder over SocketCAN (design/can.md).
+    Can,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -72,6 +76,9 @@ enum Cmd {
         /// Robot name (overrides the config file's); service names start with it.
         #[arg(long)]
         robot: Option<String>,
+        /// `--backend can`: the SocketCAN interface (overrides the config file's `[can] iface`).
+        #[arg(long)]
+        can_iface: Option<String>,
     },
     /// Measure the RT loop's wake-up latency on the simulated robot (realtime clock, jump
     /// rollouts back to back, no IPC).
@@ -113,6 +120,36 @@ enum Cmd {
         #[arg(long, short)]
         out: Option<PathBuf>,
     },
+    /// Emulate the robot's CAN nodes in front of the simulator on a SocketCAN interface.
+    ///
+    /// Drives 1 (hip) and 2 (knee, CiA 402) and the base encoder 3 (CiA 406), booted by the
+    /// daemon's master; the master's SYNC is the simulator's clock. Runs until SIGINT/SIGTERM
+    /// and logs boot, state changes and faults to stderr.
+    EmulateCan {
+        /// The SocketCAN interface, e.g. `vcan0`.
+        #[arg(long)]
+        can_iface: String,
+        /// Simulator model: `default`, `hardware-twin`, or a model file.
+        #[arg(long, default_value = "default")]
+        model: String,
+        /// Payload-compensation force on the base, N (default: the model's).
+        #[arg(long, allow_hyphen_values = true)]
+        compensation_force_n: Option<f64>,
+        /// The drives' watchdog, ms: with operation enabled, no SYNC or RPDO for this long
+        /// zeroes the motor, faults the drive and sends an EMCY.
+        #[arg(long, default_value_t = 20)]
+        sync_timeout_ms: u64,
+        /// A fault to inject (repeatable): KIND[:NODE[:ARG]].
+        ///
+        /// KIND is `silent` (drop every frame), `no-heartbeat`, `emcy` (ARG: the error code,
+        /// default 0x2310; a drive also faults) or `delay-tpdo` (ARG: SYNC cycles, default 5).
+        /// NODE is 1 (hip, default), 2 (knee) or 3 (base encoder).
+        #[arg(long = "fault", value_name = "KIND[:NODE[:ARG]]")]
+        faults: Vec<rt_daemon::emulator::FaultSpec>,
+        /// When to inject the faults, ms after both drives first reach operation enabled.
+        #[arg(long, default_value_t = 0)]
+        fault_after_ms: u64,
+    },
 }
 
 #[global_allocator]
@@ -133,12 +170,45 @@ fn load_config(path: Option<&Path>, robot: Option<String>) -> anyhow::Result<Dae
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Cmd::Run {
+            backend: BackendKind::Can,
+            clock,
+            model,
+            config,
+            robot,
+            can_iface,
+        } => {
+            let mut config = load_config(config.as_deref(), robot)?;
+            if matches!(clock, ClockKind::Freerun) {
+                bail!(
+                    "--backend can runs on the realtime clock only (the drives keep their own time)"
+                );
+            }
+            if model != "default" {
+                bail!("--model is for the simulator; --backend can drives the robot on the bus");
+            }
+            if let Some(i) = can_iface {
+                config.can.iface = i;
+                config.can.validate("--can-iface")?;
+            }
+            let bus = canopen::socket::SocketBus::open(&config.can.iface)
+                .with_context(|| format!("opening the CAN interface `{}`", config.can.iface))?;
+            eprintln!(
+                "rt-daemon: CANopen master on {} (hip node 1, knee node 2, base encoder node 3)",
+                config.can.iface
+            );
+            rt_daemon::daemon::run_can(bus, config)?;
+        }
+        Cmd::Run {
             backend: BackendKind::Sim,
             clock,
             model,
             config,
             robot,
+            can_iface,
         } => {
+            if can_iface.is_some() {
+                bail!("--can-iface is for --backend can");
+            }
             let config = load_config(config.as_deref(), robot)?;
             let model = Model::by_name_or_path(&model, Path::new("."))?;
             let clock = match clock {
@@ -201,6 +271,24 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             s.run_to_file(&out)
                 .with_context(|| format!("running {}", scenario.display()))?;
             eprintln!("wrote {} ({} rows)", out.display(), s.ticks + 1);
+        }
+        Cmd::EmulateCan {
+            can_iface,
+            model,
+            compensation_force_n,
+            sync_timeout_ms,
+            faults,
+            fault_after_ms,
+        } => {
+            let model = Model::by_name_or_path(&model, Path::new("."))?;
+            let config = rt_daemon::emulator::EmulatorConfig {
+                compensation_force_n,
+                sync_timeout_us: sync_timeout_ms.saturating_mul(1000),
+                faults,
+                fault_after_us: fault_after_ms.saturating_mul(1000),
+                ..rt_daemon::emulator::EmulatorConfig::new(model)
+            };
+            rt_daemon::emulator::run_on_socketcan(config, &can_iface)?;
         }
         Cmd::Rollout {
             task,

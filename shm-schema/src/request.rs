@@ -389,12 +389,12 @@ mod tests {
     #[test]
     fn each_bad_field_is_rejected_with_its_reason() {
         let mut r = jump();
-        r.schema_version = 2;
+        r.schema_version = SCHEMA_VERSION + 1;
         assert_eq!(
             r.validate().map(|_| ()),
             Err(Rejection {
                 reason: RejectReason::SchemaVersion,
-                detail: 2
+                detail: SCHEMA_VERSION + 1
             })
         );
         let mut r = jump();

@@ -84,6 +84,14 @@ pub struct Status {
     pub rejected: u64,
     /// The request being run (0 when idle).
     pub current_request_id: u64,
+    /// The backend's latched fault (0: none; CAN: kind in bits 8–15 — 1 heartbeat lost,
+    /// 2 emergency message, 3 drive fault, 4 TPDO missing, 5 SDO aborted, 6 SDO timeout,
+    /// 7 boot timeout, 8 node rebooted, 9 bus failure — and the node id in bits 0–7).
+    pub backend_fault: u32,
+    /// Input the backend counted and did not trust since start (CAN: frames that do not
+    /// decode, PDOs of unknown or unconfigured nodes, unexpected SDO answers, impossible
+    /// statusword jumps), saturating.
+    pub backend_untrusted: u32,
     /// Loop statistics.
     pub stats: LoopStats,
 }
@@ -104,4 +112,4 @@ impl Status {
 }
 
 const _: () = assert!(core::mem::size_of::<LoopStats>() == 72);
-const _: () = assert!(core::mem::size_of::<Status>() == 48 + 72);
+const _: () = assert!(core::mem::size_of::<Status>() == 56 + 72);

@@ -159,6 +159,8 @@ pub struct DaemonConfig {
     pub status: StatusConfig,
     /// Robot parameters for the controllers.
     pub robot_params: RobotParamsConfig,
+    /// The CAN bus (`--backend can` only).
+    pub can: super::can_config::CanConfig,
 }
 
 impl Default for DaemonConfig {
@@ -169,6 +171,7 @@ impl Default for DaemonConfig {
             rollout: RolloutConfig::default(),
             status: StatusConfig::default(),
             robot_params: RobotParamsConfig::default(),
+            can: super::can_config::CanConfig::default(),
         }
     }
 }
@@ -251,7 +254,7 @@ impl DaemonConfig {
                 format!("must be a non-negative number, got {}", r.foot_radius_m),
             );
         }
-        Ok(())
+        self.can.validate(path)
     }
 
     /// The controllers' view of the robot.
@@ -267,5 +270,22 @@ impl DaemonConfig {
             gravity_mps2: r.gravity_mps2,
             spring_nm_per_rad: Joints::new(r.hip_spring_nm_per_rad, r.knee_spring_nm_per_rad),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shipped example config (deploy/leg0.toml) is valid and says what the defaults are.
+    #[test]
+    fn the_deploy_example_is_valid_and_matches_the_defaults() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/leg0.toml");
+        let c = DaemonConfig::load(Path::new(path)).expect("a valid example");
+        let d = DaemonConfig::default();
+        assert_eq!(c.can, d.can);
+        assert_eq!(c.robot_params, d.robot_params);
+        assert_eq!(c.rollout, d.rollout);
+        assert_eq!(c.status, d.status);
     }
 }

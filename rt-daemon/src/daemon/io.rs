@@ -96,6 +96,7 @@ pub fn io_loop(
     let mut last_watchdog = Instant::now();
     let mut last_heartbeat = shared.stats.cycles();
     let mut last_status = Instant::now() - settings.status_period;
+    let mut last_backend_fault = 0u32;
     let mut queue: VecDeque<ValidRequest> = VecDeque::with_capacity(MAX_QUEUED);
     let mut rejected: u64 = 0;
     let publish_rejection = |request_id: u64, task: u32, r: Rejection| {
@@ -253,6 +254,19 @@ pub fn io_loop(
             }
         }
 
+        let backend_fault = shared.backend_fault.load(Ordering::Acquire);
+        if backend_fault != last_backend_fault {
+            last_backend_fault = backend_fault;
+            if backend_fault == 0 {
+                log(format_args!("backend fault cleared (reset)"));
+            } else {
+                log(format_args!(
+                    "backend fault: {} (node {}, code {backend_fault:#06x}); the robot is in its safe state until a reset command",
+                    canopen::master::MasterFault::kind_name(backend_fault),
+                    backend_fault & 0xFF
+                ));
+            }
+        }
         if last_status.elapsed() >= settings.status_period {
             last_status = Instant::now();
             let st = Status {
@@ -264,6 +278,8 @@ pub fn io_loop(
                 rollouts: shared.rollouts.load(Ordering::Relaxed),
                 rejected,
                 current_request_id: shared.current_request.load(Ordering::Acquire),
+                backend_fault: shared.backend_fault.load(Ordering::Acquire),
+                backend_untrusted: shared.backend_untrusted.load(Ordering::Relaxed),
                 stats: shared.stats.summary(),
             };
             if let Err(e) = status.send_copy(st) {

@@ -8,6 +8,7 @@
 //! thread owns the ports, validates everything it receives and publishes what the RT thread
 //! hands over.
 
+pub mod can_config;
 pub mod config;
 pub mod executor;
 pub mod handoff;
@@ -42,6 +43,9 @@ pub enum DaemonError {
     /// The signal handlers could not be installed.
     #[error("cannot install the SIGINT/SIGTERM handlers: {0}")]
     Signals(std::io::Error),
+    /// The configuration is unusable (checked again where it is used).
+    #[error("configuration: {0}")]
+    Config(String),
 }
 
 /// What the RT thread managed to get of its real-time setup.
@@ -104,6 +108,19 @@ pub fn run_sim(model: Model, config: DaemonConfig, clock: Clock) -> Result<(), D
     let options = SimOptions::for_model(&model);
     let backend = SimBackend::new(Simulator::new(model, options, Default::default()));
     run(backend, config, clock)
+}
+
+/// Runs the daemon on the CANopen drives and encoder behind `bus` (SocketCAN on the robot),
+/// with the `[can]` settings of `config`: the master boots the bus in the RT loop's first
+/// cycles, rollouts start once every drive is in operation enabled. Only the realtime clock:
+/// the drives keep their own time.
+pub fn run_can<B: canopen::bus::CanBus + Send + 'static>(
+    bus: B,
+    config: DaemonConfig,
+) -> Result<(), DaemonError> {
+    let conv = config.can.conversions().map_err(DaemonError::Config)?;
+    let backend = crate::can::CanBackend::new(bus, conv, config.can.master());
+    run(backend, config, Clock::Realtime)
 }
 
 /// Runs the daemon on `backend` (see [`run_sim`]).

@@ -60,6 +60,10 @@ pub struct Shared {
     pub mode: AtomicU32,
     /// Latched faults.
     pub faults: AtomicU32,
+    /// The backend's fault code ([`Backend::fault_code`]), 0 when none.
+    pub backend_fault: AtomicU32,
+    /// The backend's count of untrusted input ([`Backend::untrusted_input`]).
+    pub backend_untrusted: AtomicU32,
     /// Rollouts completed.
     pub rollouts: AtomicU64,
     /// The running request id (0: none).
@@ -88,6 +92,8 @@ impl Shared {
             stats: SharedStats::default(),
             mode: AtomicU32::new(Mode::Idle as u32),
             faults: AtomicU32::new(0),
+            backend_fault: AtomicU32::new(0),
+            backend_untrusted: AtomicU32::new(0),
             rollouts: AtomicU64::new(0),
             current_request: AtomicU64::new(0),
             shutdown: Arc::new(AtomicBool::new(false)),
@@ -232,6 +238,9 @@ pub fn rt_loop<B: Backend>(
                 Err(_) => {
                     let n = exec.abort().unwrap_or(0);
                     shared
+                        .backend_fault
+                        .store(exec.backend.fault_code(), Ordering::Release);
+                    shared
                         .faults
                         .fetch_or(daemon_faults::BACKEND, Ordering::AcqRel);
                     shared.set_mode(Mode::Fault);
@@ -242,12 +251,18 @@ pub fn rt_loop<B: Backend>(
             }
         } else if clock == Clock::Realtime && exec.hold().is_err() {
             shared
+                .backend_fault
+                .store(exec.backend.fault_code(), Ordering::Release);
+            shared
                 .faults
                 .fetch_or(daemon_faults::BACKEND, Ordering::AcqRel);
             shared.set_mode(Mode::Fault);
         }
 
         cycles += 1;
+        shared
+            .backend_untrusted
+            .store(exec.backend.untrusted_input(), Ordering::Relaxed);
         shared
             .stats
             .record_cycle(rtsys::now_ns().saturating_sub(t0));
@@ -318,6 +333,8 @@ fn handle_commands<B: Backend>(
         shared.set_mode(Mode::Stopped);
     }
     if flags & CommandFlags::RESET != 0 {
+        exec.backend.reset();
+        shared.backend_fault.store(0, Ordering::Release);
         shared.faults.store(Faults::NONE.0, Ordering::Release);
         if shared.mode() == Mode::Fault {
             shared.set_mode(Mode::Idle);

@@ -1,0 +1,367 @@
+//! [`CanBackend`]: the RT loop's [`Backend`] on a CANopen bus. Per 1 ms tick: `read` takes
+//! every frame that arrived since the last SYNC (non-blocking) into the master and turns the
+//! latest positions into sensors; `write` sets the drives' target velocities; `advance` runs
+//! the master's cycle (RPDOs, SYNC, boot traffic), which the drives answer before the next
+//! tick. A fault of the bus or a node is reported once, by the `read` of the tick it was found
+//! in; the master's safe state (zero velocity, quick stop) goes out with the next `advance`
+//! and stays until [`Backend::reset`].
+
+use super::sensors::SensorEstimator;
+use crate::backend::{Backend, BackendError, BackendErrorKind, StartPose};
+use canopen::bus::{BusError, BusErrorKind, CanBus};
+use canopen::master::{Master, MasterConfig, MasterFault, MasterState};
+use canopen::units::Conversions;
+use controller_core::{Command, Sensors};
+
+/// Why the CAN backend failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum CanBackendError {
+    /// The master is in its safe state.
+    #[error("CAN: {0}")]
+    Fault(MasterFault),
+    /// A rollout was asked for before every drive is in operation enabled.
+    #[error("CAN: the drives are not in operation enabled yet (booting)")]
+    NotOperational,
+}
+
+impl BackendError for CanBackendError {
+    fn kind(&self) -> BackendErrorKind {
+        match self {
+            CanBackendError::Fault(MasterFault::Bus) => BackendErrorKind::Bus,
+            CanBackendError::Fault(
+                MasterFault::HeartbeatLost(_)
+                | MasterFault::TpdoMissing(_)
+                | MasterFault::SdoTimeout(_)
+                | MasterFault::BootTimeout(_),
+            ) => BackendErrorKind::Timeout,
+            CanBackendError::Fault(_) => BackendErrorKind::Bus,
+            CanBackendError::NotOperational => BackendErrorKind::Timeout,
+        }
+    }
+}
+
+/// Counts of the adapter's own (frames it could not send or lost).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct AdapterCounters {
+    /// Frames not sent because the transmit queue was full.
+    pub send_dropped: u64,
+    /// Receive overruns reported by the bus.
+    pub overruns: u64,
+}
+
+/// The drives and the encoder on `B`.
+pub struct CanBackend<B: CanBus> {
+    bus: B,
+    master: Master,
+    conv: Conversions,
+    estimator: SensorEstimator,
+    last: Sensors,
+    reported: bool,
+    counters: AdapterCounters,
+}
+
+impl<B: CanBus> CanBackend<B> {
+    /// A backend on `bus` with these unit conversions and master settings; the master boots
+    /// the bus in its first cycles.
+    pub fn new(bus: B, conv: Conversions, config: MasterConfig) -> Self {
+        Self {
+            bus,
+            master: Master::new(config),
+            conv,
+            estimator: SensorEstimator::new(conv, crate::daemon::executor::DT_S),
+            last: Sensors::default(),
+            reported: false,
+            counters: AdapterCounters::default(),
+        }
+    }
+
+    /// The master (state, fault, counters).
+    pub fn master(&self) -> &Master {
+        &self.master
+    }
+
+    /// The adapter's counters.
+    pub fn counters(&self) -> AdapterCounters {
+        self.counters
+    }
+
+    fn bus_error(&mut self, e: &B::Error) {
+        match e.kind() {
+            BusErrorKind::WouldBlock => self.counters.send_dropped += 1,
+            BusErrorKind::Overrun => self.counters.overruns += 1,
+            _ => self.master.bus_failed(),
+        }
+    }
+}
+
+impl<B: CanBus> Backend for CanBackend<B> {
+    type Error = CanBackendError;
+    const SIMULATED: bool = false;
+    type Snapshot = ();
+
+    fn snapshot(&self) -> Option<()> {
+        None
+    }
+
+    fn restore(&mut self, _: &()) {}
+
+    fn prepare(
+        &mut self,
+        _pose: &StartPose,
+        _compensation_force_n: f64,
+    ) -> Result<(), Self::Error> {
+        // the controller's prepare phase moves the leg; the payload springs are mechanical
+        match self.master.state() {
+            MasterState::Operational => Ok(()),
+            MasterState::Fault(f) => Err(CanBackendError::Fault(f)),
+            MasterState::Booting => Err(CanBackendError::NotOperational),
+        }
+    }
+
+    fn read(&mut self) -> Result<Sensors, Self::Error> {
+        loop {
+            match self.bus.try_recv() {
+                Ok(Some(frame)) => self.master.receive(&frame),
+                Ok(None) => break,
+                Err(e) => {
+                    self.bus_error(&e);
+                    if e.kind() != BusErrorKind::Overrun {
+                        break;
+                    }
+                }
+            }
+        }
+        if let Some(f) = self.master.fault() {
+            if !self.reported {
+                self.reported = true;
+                return Err(CanBackendError::Fault(f));
+            }
+            return Ok(self.last);
+        }
+        if let Some(s) = self.estimator.update(&self.master.readings()) {
+            self.last = s;
+        }
+        Ok(self.last)
+    }
+
+    fn write(&mut self, cmd: &Command) -> Result<(), Self::Error> {
+        let v = |w: f64| self.conv.velocity_to_drive(w).unwrap_or(0);
+        let target = [v(cmd.w_des_radps.hip), v(cmd.w_des_radps.knee)];
+        self.master.set_target_velocity(target);
+        Ok(())
+    }
+
+    fn advance(&mut self) -> Result<(), Self::Error> {
+        let mut failed: Option<B::Error> = None;
+        let bus = &mut self.bus;
+        let mut dropped = 0;
+        self.master.cycle(&mut |frame| {
+            if failed.is_some() {
+                return;
+            }
+            if let Err(e) = bus.try_send(&frame) {
+                if e.kind() == BusErrorKind::WouldBlock {
+                    dropped += 1;
+                } else {
+                    failed = Some(e);
+                }
+            }
+        });
+        self.counters.send_dropped += dropped;
+        if let Some(e) = failed {
+            self.bus_error(&e);
+        }
+        Ok(())
+    }
+
+    fn reset(&mut self) {
+        self.master.reset_fault();
+        self.estimator.reset();
+        self.reported = false;
+    }
+
+    fn fault_code(&self) -> u32 {
+        self.master.fault().map_or(0, |f| f.code())
+    }
+
+    fn untrusted_input(&self) -> u32 {
+        let c = self.master.counters();
+        c.bad_frames
+            .saturating_add(c.unconfigured)
+            .saturating_add(c.unexpected_sdo)
+            .saturating_add(c.impossible_jumps)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use canopen::cyclic::{BASE_ENCODER, HIP, KNEE};
+    use canopen::memory_bus::MemoryBus;
+    use canopen::node::{
+        DriveConfig, DriveIo, DriveNode, EncoderConfig, EncoderIo, EncoderNode, InjectedFault, Node,
+    };
+    use canopen::units::ConversionParams;
+    use controller_core::Joints;
+
+    type Bus = MemoryBus<4, 256>;
+
+    fn conv() -> Conversions {
+        Conversions::new(ConversionParams::EXAMPLE).expect("valid")
+    }
+
+    /// The nodes with a plant whose motors integrate their commands; one cycle of them.
+    struct Nodes {
+        drives: [DriveNode; 2],
+        encoder: EncoderNode,
+        motor: [f64; 2],
+        now_us: u64,
+    }
+
+    impl Nodes {
+        fn new() -> Self {
+            Self {
+                drives: [
+                    DriveNode::new(DriveConfig::new(HIP, conv())),
+                    DriveNode::new(DriveConfig::new(KNEE, conv())),
+                ],
+                encoder: EncoderNode::new(EncoderConfig {
+                    node: BASE_ENCODER,
+                    conversions: conv(),
+                }),
+                motor: [0.3, -1.2],
+                now_us: 0,
+            }
+        }
+
+        fn cycle(&mut self, bus: &Bus) {
+            self.now_us += 1000;
+            for (i, d) in self.drives.iter_mut().enumerate() {
+                let out = d.output();
+                if out.enabled {
+                    self.motor[i] += out.target_velocity_radps * 1e-3;
+                }
+                d.set_io(&DriveIo {
+                    motor_position_rad: self.motor[i],
+                    joint_position_rad: self.motor[i] - 0.01,
+                    motor_velocity_radps: out.target_velocity_radps,
+                    torque_nm: 0.0,
+                })
+                .expect("in range");
+                let mut e = bus.endpoint(i + 1).expect("endpoint");
+                while let Some(f) = e.try_recv().expect("no overrun") {
+                    let _ = d.on_frame(&f, self.now_us);
+                }
+                d.poll(self.now_us, &mut e).expect("room");
+            }
+            self.encoder
+                .set_io(&EncoderIo { x_m: 0.1, z_m: 0.4 })
+                .expect("in range");
+            let mut e = bus.endpoint(3).expect("endpoint");
+            while let Some(f) = e.try_recv().expect("no overrun") {
+                let _ = self.encoder.on_frame(&f, self.now_us);
+            }
+            self.encoder.poll(self.now_us, &mut e).expect("room");
+        }
+    }
+
+    /// One RT tick of the backend then one cycle of the nodes.
+    fn tick<'b>(
+        b: &mut CanBackend<canopen::memory_bus::Endpoint<'b, 4, 256>>,
+        nodes: &mut Nodes,
+        bus: &'b Bus,
+        cmd: &Command,
+    ) -> Result<Sensors, CanBackendError> {
+        let s = b.read();
+        if s.is_ok() {
+            b.write(cmd)?;
+            b.advance()?;
+        }
+        nodes.cycle(bus);
+        s
+    }
+
+    #[test]
+    fn boots_reads_sensors_and_commands_the_motors() {
+        let bus = Bus::new();
+        let mut b = CanBackend::new(
+            bus.endpoint(0).expect("endpoint"),
+            conv(),
+            MasterConfig::default(),
+        );
+        let mut nodes = Nodes::new();
+        let pose = StartPose::Standing {
+            height_m: 0.4,
+            leg_angle_rad: 0.0,
+        };
+        assert_eq!(b.prepare(&pose, 0.0), Err(CanBackendError::NotOperational));
+        for _ in 0..200 {
+            tick(&mut b, &mut nodes, &bus, &Command::SAFE).expect("no fault");
+        }
+        assert_eq!(b.prepare(&pose, 0.0), Ok(()));
+        let s = tick(&mut b, &mut nodes, &bus, &Command::SAFE).expect("sensors");
+        assert!(
+            (s.z_m - 0.4).abs() < 1e-4 && (s.x_m - 0.1).abs() < 1e-4,
+            "{s:?}"
+        );
+        assert!((s.motor_rad.hip - 0.3).abs() < 1e-3, "{s:?}");
+        assert!((s.joint_rad.knee - (-1.21)).abs() < 1e-3, "{s:?}");
+        // 1 rad/s on the knee for 200 ms
+        let cmd = Command {
+            w_des_radps: Joints::new(0.0, 1.0),
+        };
+        let mut last = s;
+        for _ in 0..200 {
+            last = tick(&mut b, &mut nodes, &bus, &cmd).expect("sensors");
+        }
+        assert!((last.motor_rad.knee - (-1.0)).abs() < 0.01, "{last:?}");
+        assert!((last.motor_vel_radps.knee - 1.0).abs() < 0.05, "{last:?}");
+        assert_eq!(b.fault_code(), 0);
+    }
+
+    #[test]
+    fn a_fault_is_reported_once_held_and_cleared_by_reset() {
+        let bus = Bus::new();
+        let mut b = CanBackend::new(
+            bus.endpoint(0).expect("endpoint"),
+            conv(),
+            MasterConfig::default(),
+        );
+        let mut nodes = Nodes::new();
+        for _ in 0..200 {
+            tick(&mut b, &mut nodes, &bus, &Command::SAFE).expect("no fault");
+        }
+        let now = nodes.now_us;
+        nodes.drives[1]
+            .inject(InjectedFault::Emcy { error_code: 0x4310 }, now)
+            .expect("injected");
+        let mut errors = 0;
+        for _ in 0..20 {
+            if let Err(e) = tick(&mut b, &mut nodes, &bus, &Command::SAFE) {
+                errors += 1;
+                assert_eq!(e.kind(), BackendErrorKind::Bus);
+                assert!(e.to_string().contains("0x4310"), "{e}");
+            }
+        }
+        assert_eq!(errors, 1, "reported once");
+        assert_eq!(b.fault_code() >> 8, 2, "an emergency message");
+        assert_eq!(b.fault_code() & 0xFF, 2, "of node 2");
+        assert!(
+            b.prepare(
+                &StartPose::Standing {
+                    height_m: 0.4,
+                    leg_angle_rad: 0.0
+                },
+                0.0
+            )
+            .is_err()
+        );
+        nodes.drives[1].clear_injections();
+        b.reset();
+        for _ in 0..200 {
+            tick(&mut b, &mut nodes, &bus, &Command::SAFE).expect("no fault after the reset");
+        }
+        assert_eq!(b.fault_code(), 0);
+        assert_eq!(b.master().state(), MasterState::Operational);
+    }
+}

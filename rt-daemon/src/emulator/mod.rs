@@ -1,0 +1,372 @@
+//! The CAN emulator: a robot on the bus that isn't there (`design/can.md`). Two CiA 402
+//! drives and the CiA 406 base encoder from [`canopen::node`] in front of the simulator, so
+//! that the daemon's whole hardware path — SocketCAN, CANopen, the RT loop — runs without
+//! the robot, and faults can be injected.
+//!
+//! **The master's SYNC is the clock.** On every SYNC the emulator samples the simulator into
+//! the nodes' TPDOs, hands the SYNC to the nodes (which apply the RPDOs received since the
+//! last one and queue their TPDOs), then advances the simulator by one 1 ms tick with the
+//! drives' target velocities (zero unless in operation enabled). The emulated robot is thus
+//! deterministic however slow the machine (inside QEMU TCG wall-clock timing means nothing),
+//! and it stands still while no SYNC comes. Wall-clock time only drives the heartbeats and the
+//! drives' watchdog, which stops the motors when the master goes silent.
+//!
+//! [`Emulator`] is pure (frames and times in, frames out through any [`CanBus`]);
+//! [`run_on_socketcan`] is the process loop of `rt-daemon emulate-can`.
+
+mod event;
+pub mod fault_spec;
+mod runner;
+#[cfg(test)]
+mod tests;
+
+pub use event::Event;
+pub use fault_spec::{FaultSpec, FaultSpecError};
+pub use runner::{RunError, run_on_socketcan};
+
+use canopen::bus::CanBus;
+use canopen::cia402::State;
+use canopen::cyclic::{BASE_ENCODER, HIP, KNEE};
+use canopen::nmt::{NmtCommand, NmtState};
+use canopen::node::{
+    DriveConfig, DriveIo, DriveNode, EncoderConfig, EncoderIo, EncoderNode, FaultReason,
+    InjectError, Node, Received,
+};
+use canopen::sync::SyncMessage;
+use canopen::units::{ConversionParams, Conversions, ConversionsError};
+use canopen::{Frame, NodeId};
+use controller_core::Command;
+
+use crate::backend::{Backend, SimBackend, SimError, StartPose};
+use crate::sim::model::Model;
+use crate::sim::{SimOptions, Simulator};
+
+/// Where the emulated robot starts: standing at rest, base at 0.4 m, leg vertical.
+pub const START_POSE: StartPose = StartPose::Standing {
+    height_m: 0.4,
+    leg_angle_rad: 0.0,
+};
+
+/// How the emulator is set up.
+#[derive(Debug, Clone)]
+pub struct EmulatorConfig {
+    /// The simulated leg.
+    pub model: Model,
+    /// The payload-compensation force, N (`None`: the model's).
+    pub compensation_force_n: Option<f64>,
+    /// The drives' SYNC/RPDO watchdog, µs (default 20 ms).
+    pub sync_timeout_us: u64,
+    /// Bus units (the master must use the same).
+    pub conversions: ConversionParams,
+    /// The faults to inject.
+    pub faults: Vec<FaultSpec>,
+    /// When, after both drives first reach operation enabled, µs.
+    pub fault_after_us: u64,
+}
+
+impl EmulatorConfig {
+    /// The defaults for `model`: its compensation force, a 20 ms watchdog, the example
+    /// conversions of [`ConversionParams::EXAMPLE`], no faults.
+    pub fn new(model: Model) -> EmulatorConfig {
+        EmulatorConfig {
+            model,
+            compensation_force_n: None,
+            sync_timeout_us: DriveConfig::DEFAULT_SYNC_TIMEOUT_US,
+            conversions: ConversionParams::EXAMPLE,
+            faults: Vec::new(),
+            fault_after_us: 0,
+        }
+    }
+}
+
+/// Why the emulator cannot start or go on.
+#[derive(Debug, thiserror::Error)]
+pub enum EmulatorError {
+    /// The conversion parameters are invalid.
+    #[error("bus unit conversions: {0}")]
+    Conversions(#[from] ConversionsError),
+    /// The watchdog timeout is 0.
+    #[error("the SYNC timeout must be positive")]
+    InvalidTimeout,
+    /// The compensation force is not finite.
+    #[error("the compensation force must be finite, got {0}")]
+    InvalidForce(f64),
+    /// The start pose is out of reach, or the simulation diverged.
+    #[error("simulator: {0}")]
+    Sim(#[from] SimError),
+}
+
+/// What was last reported, to tell changes.
+#[derive(Debug, Clone, Copy)]
+struct Seen {
+    nmt: [NmtState; 3],
+    drive: [State; 2],
+    fault: [Option<FaultReason>; 2],
+    enabled: bool,
+}
+
+/// The emulated robot: nodes and simulator.
+#[derive(Debug)]
+pub struct Emulator {
+    backend: SimBackend,
+    drives: [DriveNode; 2],
+    encoder: EncoderNode,
+    faults: Vec<FaultSpec>,
+    fault_after_us: u64,
+    enabled_at_us: Option<u64>,
+    injected: bool,
+    seen: Seen,
+    events: Vec<Event>,
+    syncs: u64,
+}
+
+impl Emulator {
+    /// Nodes just powered on, the leg standing at rest as
+    /// `SimBackend::prepare(START_POSE, F)` leaves it.
+    pub fn new(config: EmulatorConfig) -> Result<Emulator, EmulatorError> {
+        if config.sync_timeout_us == 0 {
+            return Err(EmulatorError::InvalidTimeout);
+        }
+        let force = config
+            .compensation_force_n
+            .unwrap_or(config.model.compensation_force_n);
+        if !force.is_finite() {
+            return Err(EmulatorError::InvalidForce(force));
+        }
+        let conversions = Conversions::new(config.conversions)?;
+        let rated_torque_nm = config.model.drive.tau_max_nm;
+        let options = SimOptions::for_model(&config.model);
+        let mut backend =
+            SimBackend::new(Simulator::new(config.model, options, Default::default()));
+        backend.prepare(&START_POSE, force)?;
+        let drive = |node| {
+            DriveNode::new(DriveConfig {
+                sync_timeout_us: config.sync_timeout_us,
+                rated_torque_nm,
+                ..DriveConfig::new(node, conversions)
+            })
+        };
+        let drives = [drive(HIP), drive(KNEE)];
+        let encoder = EncoderNode::new(EncoderConfig {
+            node: BASE_ENCODER,
+            conversions,
+        });
+        let seen = Seen {
+            nmt: [
+                drives[0].nmt_state(),
+                drives[1].nmt_state(),
+                encoder.nmt_state(),
+            ],
+            drive: [drives[0].state(), drives[1].state()],
+            fault: [None; 2],
+            enabled: false,
+        };
+        let events = [HIP, KNEE, BASE_ENCODER]
+            .map(|node| Event::BootUp { node })
+            .to_vec();
+        Ok(Emulator {
+            backend,
+            drives,
+            encoder,
+            faults: config.faults,
+            fault_after_us: config.fault_after_us,
+            enabled_at_us: None,
+            injected: false,
+            seen,
+            events,
+            syncs: 0,
+        })
+    }
+
+    /// The simulator.
+    pub fn simulator(&self) -> &Simulator {
+        &self.backend.sim
+    }
+
+    /// The hip (1) or knee (2) drive.
+    pub fn drive(&self, node: NodeId) -> Option<&DriveNode> {
+        self.drives.iter().find(|d| d.node_id() == node)
+    }
+
+    /// The base encoder.
+    pub fn encoder(&self) -> &EncoderNode {
+        &self.encoder
+    }
+
+    /// SYNCs handled, i.e. simulator ticks.
+    pub fn syncs(&self) -> u64 {
+        self.syncs
+    }
+
+    /// The events since the last call.
+    pub fn take_events(&mut self) -> Vec<Event> {
+        std::mem::take(&mut self.events)
+    }
+
+    /// Handles one frame off the bus, received at `now_us`.
+    pub fn on_frame(&mut self, frame: &Frame, now_us: u64) -> Result<(), EmulatorError> {
+        let sync = SyncMessage::from_frame(frame).is_ok();
+        if sync {
+            self.sample()?;
+        }
+        for drive in &mut self.drives {
+            let result = drive.on_frame(frame, now_us);
+            note(&mut self.events, drive.node_id(), result);
+        }
+        let result = self.encoder.on_frame(frame, now_us);
+        note(&mut self.events, self.encoder.node_id(), result);
+        if sync {
+            self.advance()?;
+        }
+        self.after(now_us);
+        Ok(())
+    }
+
+    /// Lets time pass to `now_us` and sends what the nodes queued.
+    pub fn poll<B: CanBus>(&mut self, now_us: u64, bus: &mut B) -> Result<(), B::Error> {
+        self.after(now_us);
+        let mut result = Ok(());
+        for drive in &mut self.drives {
+            result = result.and(drive.poll(now_us, bus));
+        }
+        result = result.and(self.encoder.poll(now_us, bus));
+        self.after(now_us);
+        result
+    }
+
+    /// The simulator's sensors into the nodes' objects.
+    fn sample(&mut self) -> Result<(), EmulatorError> {
+        let s = self.backend.read()?;
+        let torque = self.backend.sim.drive_torque();
+        let per_drive = [
+            (
+                s.motor_rad.hip,
+                s.joint_rad.hip,
+                s.motor_vel_radps.hip,
+                torque.hip,
+            ),
+            (
+                s.motor_rad.knee,
+                s.joint_rad.knee,
+                s.motor_vel_radps.knee,
+                torque.knee,
+            ),
+        ];
+        for (drive, (motor, joint, velocity, torque)) in self.drives.iter_mut().zip(per_drive) {
+            let io = DriveIo {
+                motor_position_rad: motor,
+                joint_position_rad: joint,
+                motor_velocity_radps: velocity,
+                torque_nm: torque,
+            };
+            if let Err(error) = drive.set_io(&io) {
+                self.events.push(Event::Io {
+                    node: drive.node_id(),
+                    error,
+                });
+            }
+        }
+        let base = EncoderIo {
+            x_m: s.x_m,
+            z_m: s.z_m,
+        };
+        if let Err(error) = self.encoder.set_io(&base) {
+            self.events.push(Event::Io {
+                node: self.encoder.node_id(),
+                error,
+            });
+        }
+        Ok(())
+    }
+
+    /// One 1 ms tick with the drives' target velocities.
+    fn advance(&mut self) -> Result<(), EmulatorError> {
+        let [hip, knee] = self
+            .drives
+            .each_ref()
+            .map(|d| d.output().target_velocity_radps);
+        self.backend.write(&Command::new(hip, knee))?;
+        self.backend.advance()?;
+        self.syncs += 1;
+        Ok(())
+    }
+
+    /// Reports changes, and runs the fault schedule.
+    fn after(&mut self, now_us: u64) {
+        let nmt = [
+            self.drives[0].nmt_state(),
+            self.drives[1].nmt_state(),
+            self.encoder.nmt_state(),
+        ];
+        let ids = [HIP, KNEE, BASE_ENCODER];
+        for ((node, state), seen) in ids.into_iter().zip(nmt).zip(&mut self.seen.nmt) {
+            if state != *seen {
+                *seen = state;
+                self.events.push(Event::Nmt { node, state });
+            }
+        }
+        for (i, drive) in self.drives.iter().enumerate() {
+            let node = drive.node_id();
+            if drive.fault() != self.seen.fault[i] {
+                self.seen.fault[i] = drive.fault();
+                if let Some(reason) = drive.fault() {
+                    self.events.push(Event::Fault { node, reason });
+                }
+            }
+            if drive.state() != self.seen.drive[i] {
+                self.seen.drive[i] = drive.state();
+                self.events.push(Event::DriveState {
+                    node,
+                    state: drive.state(),
+                });
+            }
+        }
+        let enabled = self
+            .drives
+            .iter()
+            .all(|d| d.state() == State::OperationEnabled);
+        if enabled && !self.seen.enabled && self.enabled_at_us.is_none() {
+            self.enabled_at_us = Some(now_us);
+            self.events.push(Event::Enabled { at_us: now_us });
+        }
+        self.seen.enabled = enabled;
+        if let Some(at) = self.enabled_at_us
+            && !self.injected
+            && now_us >= at.saturating_add(self.fault_after_us)
+        {
+            self.injected = true;
+            for spec in self.faults.clone() {
+                match self.inject(spec, now_us) {
+                    Ok(()) => self.events.push(Event::Injected(spec)),
+                    Err(error) => self.events.push(Event::InjectRefused { spec, error }),
+                }
+            }
+        }
+    }
+
+    /// Injects one fault now.
+    pub fn inject(&mut self, spec: FaultSpec, now_us: u64) -> Result<(), InjectError> {
+        if spec.node == BASE_ENCODER {
+            return self.encoder.inject(spec.fault, now_us);
+        }
+        match self.drives.iter_mut().find(|d| d.node_id() == spec.node) {
+            Some(drive) => drive.inject(spec.fault, now_us),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Reports a refused frame.
+fn note(
+    events: &mut Vec<Event>,
+    node: NodeId,
+    result: Result<Received, canopen::node::NodeInputError>,
+) {
+    match result {
+        Ok(Received::Nmt(NmtCommand::ResetNode | NmtCommand::ResetCommunication)) => {
+            events.push(Event::BootUp { node });
+        }
+        Ok(_) => {}
+        Err(error) => events.push(Event::BadFrame { node, error }),
+    }
+}
