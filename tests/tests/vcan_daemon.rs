@@ -1,0 +1,212 @@
+//! The hardware path end to end on real SocketCAN (`$VCAN_IFACE`, a vcan interface in the QEMU
+//! guest of `scripts/vm-can-test`): `rt-daemon emulate-can` plays the robot on the bus (two
+//! CiA 402 drives and the base encoder, the simulator behind them), `rt-daemon run --backend
+//! can` is the master, `learner eval` drives it over iceoryx2.
+//!
+//! Ignored on the host (no AF_CAN there); the harness runs them with `--ignored`. Timing inside
+//! QEMU's TCG is meaningless (wake-ups of 0.1–9 ms), so these tests assert function, not
+//! latency: the emulator steps its simulator once per SYNC, so the jump does not depend on how
+//! late the cycles are, and its SYNC watchdog is set generously.
+
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+use tests::{bin, learner, unique_robot};
+
+fn iface() -> String {
+    std::env::var("VCAN_IFACE").unwrap_or_else(|_| "vcan0".into())
+}
+
+/// A child process killed (SIGKILL) when dropped, its stderr in a log file.
+struct Proc {
+    child: Child,
+    log: std::path::PathBuf,
+    what: &'static str,
+}
+
+impl Proc {
+    fn start(what: &'static str, args: &[&str]) -> Proc {
+        let log = std::env::temp_dir().join(format!(
+            "vcan-{what}-{}-{}.log",
+            std::process::id(),
+            Instant::now().elapsed().as_nanos()
+        ));
+        let err = std::fs::File::create(&log).expect("a log file");
+        let child = Command::new(bin("rt-daemon"))
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(err)
+            .spawn()
+            .unwrap_or_else(|e| panic!("{what} starts: {e}"));
+        Proc { child, log, what }
+    }
+
+    fn log(&self) -> String {
+        format!(
+            "--- {} ---\n{}",
+            self.what,
+            std::fs::read_to_string(&self.log).unwrap_or_default()
+        )
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        let _ = std::fs::remove_file(&self.log);
+    }
+}
+
+/// The daemon's `[can]` timeouts for the guest. Under QEMU's TCG the RT loop manages a few
+/// hundred cycles per second and the emulator's TPDOs come in bursts with gaps of 20–200 ms
+/// (measured with a python-can sniffer in the guest): a TPDO tolerance of even 30 cycles gave
+/// random "TPDO missing" faults. So in the guest a cyclic TPDO may be missing 5000 cycles and a
+/// heartbeat 1 s before it is a fault: the faults tested here are found by the heartbeat
+/// consumer and the EMCY handling. The TPDO-timing faults (a silent node, late TPDOs) are
+/// tested cycle by cycle, with the robot's defaults (2 cycles, 250 ms), on the in-memory bus
+/// (`canopen/tests/master_with_nodes.rs`, `rt-daemon/tests/can_backend_with_emulator.rs`).
+const GUEST_CONFIG: &str =
+    "[can]\ntpdo_timeout_cycles = 5000\nheartbeat_timeout_ms = 1000\nboot_timeout_ms = 30000\n";
+
+/// The emulator (with `extra` arguments) and a CAN daemon for `robot` on the interface.
+fn robot_on_the_bus(robot: &str, extra: &[&str]) -> (Proc, Proc) {
+    let iface = iface();
+    let mut args = vec![
+        "emulate-can",
+        "--can-iface",
+        &iface,
+        "--sync-timeout-ms",
+        "2000",
+    ];
+    args.extend_from_slice(extra);
+    let emulator = Proc::start("emulator", &args);
+    std::thread::sleep(Duration::from_millis(300));
+    let config = std::env::temp_dir().join(format!("vcan-{robot}.toml"));
+    std::fs::write(&config, GUEST_CONFIG).expect("the config is written");
+    let daemon = Proc::start(
+        "daemon",
+        &[
+            "run",
+            "--backend",
+            "can",
+            "--can-iface",
+            &iface,
+            "--robot",
+            robot,
+            "--config",
+            config.to_str().expect("utf-8"),
+        ],
+    );
+    (emulator, daemon)
+}
+
+fn eval(robot: &str) -> Result<serde_json::Value, String> {
+    let (ok, stdout, stderr) = learner(&[
+        "eval",
+        "--task",
+        "vertical-jump",
+        "--robot",
+        robot,
+        "--json",
+        "--timeout-s",
+        "120",
+    ]);
+    if ok {
+        serde_json::from_str(stdout.trim()).map_err(|e| format!("{e}: {stdout}"))
+    } else {
+        Err(stderr)
+    }
+}
+
+#[test]
+#[ignore = "needs vcan: scripts/vm-can-test"]
+fn a_vertical_jump_over_can_matches_the_simulated_backend() {
+    let robot = unique_robot("can");
+    let (emulator, daemon) = robot_on_the_bus(&robot, &[]);
+    // the master boots the bus first: until every drive is in operation enabled a rollout
+    // cannot start (the trace says so), so ask again
+    let deadline = Instant::now() + Duration::from_secs(90);
+    let can = loop {
+        match eval(&robot) {
+            Ok(v) => break v,
+            Err(e) if Instant::now() < deadline => {
+                eprintln!("not yet: {}", e.trim());
+                std::thread::sleep(Duration::from_millis(500));
+            }
+            Err(e) => panic!("{e}\n{}\n{}", emulator.log(), daemon.log()),
+        }
+    };
+    drop(daemon);
+    drop(emulator);
+    let sim = eval(&unique_robot("sim")).expect("the simulated backend");
+    let h = |v: &serde_json::Value| v["jump_height_m"].as_f64().expect("a height");
+    let (hc, hs) = (h(&can), h(&sim));
+    eprintln!("jump height: CAN {hc:.4} m, simulated backend {hs:.4} m");
+    // The same simulator on both sides; over the bus the controller sees quantised positions
+    // (10 µm base, 14-bit joint encoders), velocities differentiated and filtered (≈ 2 ms lag),
+    // and its command takes effect one SYNC later; the emulator starts from the standing pose
+    // the simulated backend prepares, but the prepare phase then settles it through the bus.
+    // These shift the lift-off by milliseconds: the same kind of jump, within 30 % + 5 mm.
+    assert!(hc > 0.01, "no jump over CAN: {can}");
+    assert!(
+        (hc - hs).abs() <= 0.3 * hs + 0.005,
+        "CAN {hc} m vs sim {hs} m\n{can}\n{sim}"
+    );
+}
+
+/// Injects `fault` after the boot and waits for the daemon's status to report `kind` on
+/// `node` (the `MasterFault` code: kind in bits 8–15, node in 0–7) with the daemon in its
+/// fault mode.
+fn fault_reaches_the_status(fault: &str, kind: u32, node: u32) {
+    let robot = unique_robot("canfault");
+    let (emulator, daemon) =
+        robot_on_the_bus(&robot, &["--fault", fault, "--fault-after-ms", "1500"]);
+    let mut client = learner::client::DaemonClient::connect(&robot).expect("iceoryx2");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        assert!(
+            Instant::now() < deadline,
+            "no fault {fault} in the status\n{}\n{}",
+            emulator.log(),
+            daemon.log()
+        );
+        if let Ok(Some(s)) = client.status()
+            && s.backend_fault != 0
+        {
+            assert_eq!(
+                (s.backend_fault >> 8, s.backend_fault & 0xFF),
+                (kind, node),
+                "{fault}: code {:#06x}\n{}\n{}",
+                s.backend_fault,
+                daemon.log(),
+                emulator.log()
+            );
+            assert_eq!(s.mode, shm_schema::Mode::Fault as u32, "{fault}");
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // the reason is in the daemon's log too
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(daemon.log().contains("backend fault"), "{}", daemon.log());
+}
+
+#[test]
+#[ignore = "needs vcan: scripts/vm-can-test"]
+fn a_silent_drive_is_reported() {
+    // with the TPDO tolerance of the guest, a silent node is caught by its missing heartbeat
+    fault_reaches_the_status("silent:2", 1, 2);
+}
+
+#[test]
+#[ignore = "needs vcan: scripts/vm-can-test"]
+fn a_stopped_heartbeat_is_reported() {
+    fault_reaches_the_status("no-heartbeat:1", 1, 1);
+}
+
+#[test]
+#[ignore = "needs vcan: scripts/vm-can-test"]
+fn an_emergency_message_is_reported() {
+    fault_reaches_the_status("emcy:1", 2, 1);
+}
