@@ -149,7 +149,24 @@ enum Cmd {
         /// When to inject the faults, ms after both drives first reach operation enabled.
         #[arg(long, default_value_t = 0)]
         fault_after_ms: u64,
+        /// Leave node NODE (1 hip, 2 knee, 3 base encoder) out: it is never on the bus, so
+        /// another device or CANopen stack can play it (repeatable). With a drive absent the
+        /// fault schedule never starts (it waits for both drives).
+        #[arg(long = "absent", value_name = "NODE", value_parser = parse_node)]
+        absent: Vec<canopen::NodeId>,
     },
+}
+
+/// A node id of the emulated robot: 1 (hip), 2 (knee) or 3 (base encoder).
+fn parse_node(text: &str) -> Result<canopen::NodeId, String> {
+    match text {
+        "1" => Ok(canopen::cyclic::HIP),
+        "2" => Ok(canopen::cyclic::KNEE),
+        "3" => Ok(canopen::cyclic::BASE_ENCODER),
+        _ => Err(format!(
+            "`{text}`: the nodes are 1 (hip), 2 (knee) and 3 (base encoder)"
+        )),
+    }
 }
 
 #[global_allocator]
@@ -279,6 +296,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             sync_timeout_ms,
             faults,
             fault_after_ms,
+            absent,
         } => {
             let model = Model::by_name_or_path(&model, Path::new("."))?;
             let config = rt_daemon::emulator::EmulatorConfig {
@@ -286,6 +304,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 sync_timeout_us: sync_timeout_ms.saturating_mul(1000),
                 faults,
                 fault_after_us: fault_after_ms.saturating_mul(1000),
+                absent,
                 ..rt_daemon::emulator::EmulatorConfig::new(model)
             };
             rt_daemon::emulator::run_on_socketcan(config, &can_iface)?;

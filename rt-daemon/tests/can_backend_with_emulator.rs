@@ -100,3 +100,20 @@ fn an_emergency_of_the_hip() {
 fn late_encoder_tpdos() {
     fault_case(BASE_ENCODER, InjectedFault::DelayTpdo { cycles: 50 }, 4);
 }
+
+#[test]
+fn an_absent_node_never_boots_and_the_master_says_which() {
+    let bus = Bus::new();
+    let mut cfg = EmulatorConfig::new(Model::default_model());
+    cfg.absent = vec![KNEE];
+    let mut emu = Emulator::new(cfg).expect("an emulator");
+    let mut b = CanBackend::new(
+        bus.endpoint(0).expect("endpoint"),
+        conv(),
+        MasterConfig::default(),
+    );
+    let mut now = 0;
+    let (code, at) = run(&mut b, &mut emu, &bus, &mut now, 6000).expect("a boot timeout");
+    assert_eq!((code >> 8, code & 0xFF), (7, 2), "code {code:#06x}");
+    assert!(at >= 5000, "after the 5 s boot time: {at}");
+}

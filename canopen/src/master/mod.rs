@@ -343,12 +343,17 @@ impl Master {
             {
                 found = found.or(Some(MasterFault::SdoTimeout(n.node)));
             }
-            if n.phase < Phase::Ready
-                && self.reset_sent
-                && now.saturating_sub(self.boot_started_at) > u64::from(c.boot_timeout_cycles)
-            {
-                found = found.or(Some(MasterFault::BootTimeout(n.node)));
-            }
+        }
+        // a boot that takes too long: the node furthest behind is the one to blame
+        if self.reset_sent
+            && now.saturating_sub(self.boot_started_at) > u64::from(c.boot_timeout_cycles)
+            && let Some(late) = self
+                .nodes
+                .iter()
+                .filter(|n| n.phase < Phase::Ready)
+                .min_by_key(|n| n.phase)
+        {
+            found = found.or(Some(MasterFault::BootTimeout(late.node)));
         }
         if let Some(f) = found {
             self.raise(f);

@@ -62,6 +62,8 @@ pub struct EmulatorConfig {
     pub faults: Vec<FaultSpec>,
     /// When, after both drives first reach operation enabled, µs.
     pub fault_after_us: u64,
+    /// Nodes left out (never on the bus: another device or stack plays them).
+    pub absent: Vec<NodeId>,
 }
 
 impl EmulatorConfig {
@@ -75,6 +77,7 @@ impl EmulatorConfig {
             conversions: ConversionParams::EXAMPLE,
             faults: Vec::new(),
             fault_after_us: 0,
+            absent: Vec::new(),
         }
     }
 }
@@ -162,9 +165,11 @@ impl Emulator {
             enabled: false,
         };
         let events = [HIP, KNEE, BASE_ENCODER]
+            .into_iter()
+            .filter(|n| !config.absent.contains(n))
             .map(|node| Event::BootUp { node })
-            .to_vec();
-        Ok(Emulator {
+            .collect();
+        let mut emulator = Emulator {
             backend,
             drives,
             encoder,
@@ -175,7 +180,18 @@ impl Emulator {
             seen,
             events,
             syncs: 0,
-        })
+        };
+        // an absent node is one that is silent from power-on: it never answers, never boots
+        for &node in &config.absent {
+            let _ = emulator.inject(
+                FaultSpec {
+                    node,
+                    fault: canopen::node::InjectedFault::Silent,
+                },
+                0,
+            );
+        }
+        Ok(emulator)
     }
 
     /// The simulator.
