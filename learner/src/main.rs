@@ -269,8 +269,14 @@ fn eval(
             bail!("the daemon rejected the policy{src}: {why}");
         }
         Outcome::Aborted => {
+            let hint = if trace.header.faults & (1 << 18) != 0 {
+                "; the robot could not be prepared — with the CAN backend the drives may still be \
+                 booting, or the bus is in its safe state (the daemon's log and status say which)"
+            } else {
+                ""
+            };
             bail!(
-                "the rollout was aborted after {} samples (faults: {})",
+                "the rollout was aborted after {} samples (faults: {}){hint}",
                 trace.samples.len(),
                 fault_names(trace.header.faults)
             )
