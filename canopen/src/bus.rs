@@ -17,6 +17,9 @@ pub enum BusErrorKind {
     Overrun,
     /// The controller is bus-off (or the interface is down).
     BusOff,
+    /// One received frame that is not ours to use (an error frame short of bus-off, a remote
+    /// or 29-bit frame of another device, a malformed frame): count it and read on.
+    Frame,
     /// Anything else (a failing socket …).
     Other,
 }

@@ -134,6 +134,9 @@ impl BusError for SocketBusError {
             SocketBusError::WouldBlock => BusErrorKind::WouldBlock,
             SocketBusError::BusOff => BusErrorKind::BusOff,
             SocketBusError::Overrun => BusErrorKind::Overrun,
+            SocketBusError::ErrorFrame { .. }
+            | SocketBusError::Unsupported { .. }
+            | SocketBusError::InvalidFrame(_) => BusErrorKind::Frame,
             _ => BusErrorKind::Other,
         }
     }
@@ -286,7 +289,11 @@ mod tests {
                 ..
             }
         ));
-        assert_eq!(other.kind(), BusErrorKind::Other);
+        assert_eq!(
+            other.kind(),
+            BusErrorKind::Frame,
+            "counted, not a bus failure"
+        );
         assert_eq!(SocketBusError::BusOff.kind(), BusErrorKind::BusOff);
     }
 }

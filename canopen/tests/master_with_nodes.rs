@@ -284,3 +284,47 @@ fn a_bus_failure_is_the_safe_state() {
         assert_ne!(d.state(), State::OperationEnabled);
     }
 }
+
+#[test]
+fn a_drive_that_leaves_operation_enabled_is_not_re_enabled() {
+    let bus = Bus::new();
+    let mut rig = Rig::new();
+    rig.boot(&bus);
+    let v = conv().velocity_to_drive(1.0).expect("fits");
+    rig.master.set_target_velocity([v, v]);
+    // someone else on the bus (a quick-stop input, a second tool) stops the knee
+    let mut other = bus.endpoint(4).expect("a fifth endpoint");
+    let stop = canopen::cyclic::ControlwordPdo {
+        controlword: canopen::cia402::Controlword::QUICK_STOP.0,
+    };
+    use canopen::cyclic::PdoLayout;
+    other
+        .try_send(&stop.encode().to_frame(0x302).expect("a valid RPDO2"))
+        .expect("sent");
+    let (f, k) = rig.until_fault(&bus, 30);
+    assert_eq!(f, MasterFault::DriveLeftOperation(KNEE), "after {k} cycles");
+    for _ in 0..200 {
+        rig.cycle(&bus);
+    }
+    assert_ne!(
+        rig.drives[1].state(),
+        State::OperationEnabled,
+        "not re-enabled"
+    );
+    assert_eq!(rig.master.fault(), Some(f));
+}
+
+#[test]
+fn a_reset_without_a_fault_changes_nothing() {
+    let bus = Bus::new();
+    let mut rig = Rig::new();
+    rig.boot(&bus);
+    rig.master.reset_fault();
+    for _ in 0..50 {
+        rig.cycle(&bus);
+        assert_eq!(rig.master.state(), MasterState::Operational);
+    }
+    for d in &rig.drives {
+        assert_eq!(d.state(), State::OperationEnabled);
+    }
+}

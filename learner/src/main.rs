@@ -25,6 +25,9 @@ struct RunFile {
     config: SessionConfig,
     sessions: usize,
     initial: Vec<f64>,
+    /// The model the daemons were started with (`--model`), which a resumed run must use too.
+    #[serde(default)]
+    model: Option<PathBuf>,
 }
 
 /// Loads a policy file and checks its task is one of `tasks`.
@@ -95,6 +98,18 @@ fn learn_sessions(
                     task.name()
                 );
             }
+            match (&learn.robots.model, &run.model) {
+                (Some(given), Some(stored)) if given != stored => bail!(
+                    "--resume: the run used --model {}, not {}",
+                    stored.display(),
+                    given.display()
+                ),
+                (Some(given), None) => bail!(
+                    "--resume: the run used the daemons' default model, not {}",
+                    given.display()
+                ),
+                _ => {}
+            }
             (dir.clone(), run)
         }
         None => {
@@ -114,13 +129,18 @@ fn learn_sessions(
                 config: config(t.as_ref(), &learn, 30),
                 sessions,
                 initial,
+                model: learn.robots.model.clone(),
             };
             std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
             write_atomic(&out, "run.json", &serde_json::to_string_pretty(&run)?)?;
             (out, run)
         }
     };
-    let pool = pool(&learn.robots)?;
+    let robots = Robots {
+        model: run.model.clone(),
+        ..learn.robots.clone()
+    };
+    let pool = pool(&robots)?;
     let total = run.sessions * run.config.rollouts_after(run.config.updates);
     let mut progress = Progress::new(total as u64, learn.json);
     let started = std::time::Instant::now();

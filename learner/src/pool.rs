@@ -51,6 +51,17 @@ pub enum PoolError {
         /// Its reason.
         reason: String,
     },
+    /// The daemon aborted a rollout for a reason that is not the policy's (its backend failed
+    /// or is not ready, an emergency stop, a stop command): not a cost, an error.
+    #[error(
+        "robot `{robot}` aborted a rollout for a reason of its own (faults {faults:#x}: backend, stop or start failure); see its status and log"
+    )]
+    DaemonAborted {
+        /// The robot.
+        robot: String,
+        /// The trace header's fault bits.
+        faults: u32,
+    },
     /// No robot names were given, or the same twice.
     #[error("{0}")]
     Robots(String),
@@ -120,6 +131,12 @@ pub struct RolloutPool {
     timeout: Duration,
 }
 
+/// Why a rollout gave no evaluation.
+enum AbortKind {
+    Rejected(String),
+    Daemon(u32),
+}
+
 /// Runs one rollout on `client` and evaluates it.
 fn run_one(
     client: &mut DaemonClient,
@@ -131,7 +148,7 @@ fn run_one(
     let task = &job.task;
     let want = job.want_trace;
     let r = client
-        .rollout_with(request, timeout, |_, outcome, rejection, samples| {
+        .rollout_with(request, timeout, |header, outcome, rejection, samples| {
             let trace = want.then(|| samples.to_vec());
             match outcome {
                 Outcome::Completed => {
@@ -141,22 +158,33 @@ fn run_one(
                         trace,
                     })
                 }
-                Outcome::Aborted => Ok(RolloutResult {
-                    evaluation: task.failed(),
-                    trace,
-                }),
-                Outcome::Rejected => {
-                    Err(rejection.map_or_else(|| "no reason".to_string(), |r| r.to_string()))
+                // the controller's faults (the low 16 bits) are the policy's failure; the
+                // daemon's own (backend, e-stop, start) or none at all (a stop command) are not
+                Outcome::Aborted if header.faults != 0 && header.faults < (1 << 16) => {
+                    Ok(RolloutResult {
+                        evaluation: task.failed(),
+                        trace,
+                    })
                 }
+                Outcome::Aborted => Err(AbortKind::Daemon(header.faults)),
+                Outcome::Rejected => Err(AbortKind::Rejected(
+                    rejection.map_or_else(|| "no reason".to_string(), |r| r.to_string()),
+                )),
             }
         })
         .map_err(|source| PoolError::Client {
             robot: client.robot().into(),
             source,
         })?;
-    r.map_err(|reason| PoolError::Rejected {
-        robot: client.robot().into(),
-        reason,
+    r.map_err(|k| match k {
+        AbortKind::Rejected(reason) => PoolError::Rejected {
+            robot: client.robot().into(),
+            reason,
+        },
+        AbortKind::Daemon(faults) => PoolError::DaemonAborted {
+            robot: client.robot().into(),
+            faults,
+        },
     })
 }
 

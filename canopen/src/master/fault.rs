@@ -39,6 +39,9 @@ pub enum MasterFault {
     NodeRebooted(NodeId),
     /// The bus failed (bus-off, a failing socket), reported by the adapter.
     Bus,
+    /// An enabled drive left operation enabled by itself (its quick-stop input, STO, an
+    /// internal stop): the master does not re-enable it without the operator's reset.
+    DriveLeftOperation(NodeId),
 }
 
 impl MasterFault {
@@ -54,6 +57,7 @@ impl MasterFault {
             MasterFault::BootTimeout(n) => (7, Some(n)),
             MasterFault::NodeRebooted(n) => (8, Some(n)),
             MasterFault::Bus => (9, None),
+            MasterFault::DriveLeftOperation(n) => (10, Some(n)),
         };
         kind << 8 | node.map_or(0, |n| u32::from(n.get()))
     }
@@ -70,6 +74,7 @@ impl MasterFault {
             7 => "boot timeout",
             8 => "node rebooted",
             9 => "bus failure",
+            10 => "drive left operation enabled",
             _ => "none",
         }
     }
@@ -91,6 +96,9 @@ impl core::fmt::Display for MasterFault {
             MasterFault::BootTimeout(n) => write!(f, "{n}: did not become operational"),
             MasterFault::NodeRebooted(n) => write!(f, "{n}: booted again"),
             MasterFault::Bus => write!(f, "bus failure"),
+            MasterFault::DriveLeftOperation(n) => {
+                write!(f, "{n}: left operation enabled by itself")
+            }
         }
     }
 }

@@ -176,7 +176,16 @@ impl Master {
 
     /// The operator's reset: leaves the safe state, boots the bus again and resets the
     /// drives' faults.
+    ///
+    /// Without a fault it does nothing (a reset never reboots a working bus under a rollout).
+    /// A drive that reports fault after the reboot (it may have faulted unheard, e.g. by its
+    /// own watchdog while it was cut off) gets exactly one fault reset: a controlword with bit 7
+    /// low, then the rising edge. If it is still or again in fault after that, it is a new
+    /// [`MasterFault::DriveFault`], not another automatic reset.
     pub fn reset_fault(&mut self) {
+        if self.fault.is_none() {
+            return;
+        }
         let counters = self.counters;
         let now = self.now;
         *self = Master::new(self.config);
@@ -204,6 +213,7 @@ impl Master {
             return;
         };
         let now = self.now;
+        let reset_sent = self.reset_sent;
         match message {
             Message::Heartbeat(Heartbeat { node, state }) => {
                 let Some(n) = self.session(node) else {
@@ -212,10 +222,18 @@ impl Master {
                 };
                 n.last_heartbeat = Some(now);
                 if state == NmtState::BootUp {
+                    if !reset_sent {
+                        // a power-on boot-up from before our NMT reset: the one after it counts
+                        return;
+                    }
                     n.tracker.reset();
                     match n.phase {
                         Phase::AwaitBootUp => n.phase = Phase::Configuring,
-                        Phase::Configuring => {}
+                        Phase::Configuring => {
+                            // it reset its communication objects: configure it from the start
+                            n.next_write = 0;
+                            n.outstanding = None;
+                        }
                         _ => self.raise(MasterFault::NodeRebooted(node)),
                     }
                 }
@@ -287,13 +305,20 @@ impl Master {
                 Ok(p) => {
                     n.positions = Some(p);
                     n.tpdo_seen = true;
+                    n.tpdo_started = true;
                 }
                 Err(_) => self.counters.bad_frames += 1,
             },
             (NodeKind::Drive, PdoNumber::Two) => match DriveStatus::decode(bytes) {
                 Ok(s) => match n.tracker.observe(s.statusword) {
-                    Ok(State::Fault | State::FaultReactionActive) if !n.fault_reset => {
+                    Ok(State::Fault | State::FaultReactionActive)
+                        if !(n.fault_reset
+                            && (n.fault_reset_until == 0 || self.now <= n.fault_reset_until)) =>
+                    {
                         self.raise(MasterFault::DriveFault(node));
+                    }
+                    Ok(state) if n.phase == Phase::Ready && state != State::OperationEnabled => {
+                        self.raise(MasterFault::DriveLeftOperation(node));
                     }
                     Ok(_) => {}
                     Err(crate::cia402::ObserveError::ImpossibleTransition { .. }) => {
@@ -307,6 +332,7 @@ impl Master {
                 Ok(b) => {
                     n.base = Some(b);
                     n.tpdo_seen = true;
+                    n.tpdo_started = true;
                 }
                 Err(_) => self.counters.bad_frames += 1,
             },
@@ -320,7 +346,9 @@ impl Master {
         let c = self.config;
         let mut found = None;
         for n in &mut self.nodes {
-            if n.sends_cyclic() && self.sync_sent {
+            // counted from its first TPDO after the start (a slow drive's first answer is
+            // bounded by the boot timeout)
+            if n.sends_cyclic() && self.sync_sent && n.tpdo_started {
                 if n.tpdo_seen {
                     n.tpdo_missing = 0;
                 } else {
@@ -407,30 +435,45 @@ impl Master {
             }
             return;
         }
+        let resend_after = 3 * u64::from(self.config.status_every.max(1));
         for i in 0..2 {
             let n = &mut self.nodes[i];
             let wanted = match n.tracker.state().map(toward_operation_enabled) {
+                // once enabled, the drive stays so or the master faults (see `tpdo`)
+                _ if n.phase == Phase::Ready => Some(Controlword::ENABLE_OPERATION),
                 Some(Step::Send(cw)) => Some(cw),
                 Some(Step::Enabled) => {
                     n.phase = Phase::Ready;
                     n.fault_reset = false;
                     Some(Controlword::ENABLE_OPERATION)
                 }
-                Some(Step::Fault) if n.fault_reset => {
-                    // the operator's reset: bit 7 low first, then the rising edge
+                Some(Step::Fault) if n.fault_reset && n.fault_reset_until == 0 => {
+                    // the operator's reset, once: bit 7 low first, then the rising edge
                     if n.controlword == Some(Controlword::DISABLE_VOLTAGE) {
+                        n.fault_reset_until = now + resend_after;
                         Some(Controlword::FAULT_RESET)
                     } else {
                         Some(Controlword::DISABLE_VOLTAGE)
                     }
                 }
-                Some(Step::Fault) | Some(Step::Wait) | None => None,
+                Some(Step::Fault) => {
+                    if n.fault_reset && now > n.fault_reset_until {
+                        // the reset did not clear it: a fault again
+                        self.fault = self.fault.or(Some(MasterFault::DriveFault(n.node)));
+                    }
+                    None
+                }
+                Some(Step::Wait) | None => None,
             };
-            if let Some(cw) = wanted
-                && n.controlword != Some(cw)
-            {
-                send_controlword(n.node, cw, out);
-                n.controlword = Some(cw);
+            if let Some(cw) = wanted {
+                // on change, and again while the drive has not followed it (a lost frame)
+                let stale =
+                    now.saturating_sub(n.controlword_at) > resend_after && n.phase != Phase::Ready;
+                if n.controlword != Some(cw) || stale {
+                    send_controlword(n.node, cw, out);
+                    n.controlword = Some(cw);
+                    n.controlword_at = now;
+                }
             }
             let v = if n.phase == Phase::Ready {
                 self.target[i]
@@ -448,11 +491,10 @@ impl Master {
         if !self.started {
             return;
         }
+        // the quick stop every cycle, so that a lost frame cannot leave a drive running
         for n in self.nodes.iter_mut().filter(|n| n.kind == NodeKind::Drive) {
-            if n.controlword != Some(Controlword::QUICK_STOP) {
-                send_controlword(n.node, Controlword::QUICK_STOP, out);
-                n.controlword = Some(Controlword::QUICK_STOP);
-            }
+            send_controlword(n.node, Controlword::QUICK_STOP, out);
+            n.controlword = Some(Controlword::QUICK_STOP);
             send_velocity(n.node, 0, out);
         }
         out(SyncMessage::default().to_frame());

@@ -53,8 +53,15 @@ pub struct NodeSession {
     pub tracker: StateTracker,
     /// The last controlword sent.
     pub controlword: Option<Controlword>,
-    /// Send a fault reset once (set by an explicit reset).
+    /// Send a fault reset once (set by an explicit reset for a drive found in fault).
     pub fault_reset: bool,
+    /// The cycle until which a Fault statusword is expected after the fault reset was sent
+    /// (0: not sent yet).
+    pub fault_reset_until: u64,
+    /// The cycle the current controlword was sent in.
+    pub controlword_at: u64,
+    /// Its first cyclic TPDO after the NMT start arrived (missing ones count from then on).
+    pub tpdo_started: bool,
     /// Cycle of the last heartbeat.
     pub last_heartbeat: Option<u64>,
     /// The cyclic TPDO arrived since the last SYNC.
@@ -106,6 +113,9 @@ impl NodeSession {
             tracker: StateTracker::new(),
             controlword: None,
             fault_reset: false,
+            fault_reset_until: 0,
+            controlword_at: 0,
+            tpdo_started: false,
             last_heartbeat: None,
             tpdo_seen: false,
             tpdo_missing: 0,

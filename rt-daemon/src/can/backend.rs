@@ -3,8 +3,9 @@
 //! latest positions into sensors; `write` sets the drives' target velocities; `advance` runs
 //! the master's cycle (RPDOs, SYNC, boot traffic), which the drives answer before the next
 //! tick. A fault of the bus or a node is reported once, by the `read` of the tick it was found
-//! in; the master's safe state (zero velocity, quick stop) goes out with the next `advance`
-//! and stays until [`Backend::reset`].
+//! in, which sends the master's safe state (zero velocity, quick stop, SYNC) before it returns;
+//! the safe state stays until [`Backend::reset`]. Received frames the adapter cannot use (error
+//! frames short of bus-off, remote or 29-bit frames of other devices) are counted, not faults.
 
 use super::sensors::SensorEstimator;
 use crate::backend::{Backend, BackendError, BackendErrorKind, StartPose};
@@ -47,6 +48,9 @@ pub struct AdapterCounters {
     pub send_dropped: u64,
     /// Receive overruns reported by the bus.
     pub overruns: u64,
+    /// Received frames refused by the adapter (error frames short of bus-off, remote or
+    /// 29-bit frames of other devices).
+    pub refused_frames: u64,
 }
 
 /// The drives and the encoder on `B`.
@@ -89,6 +93,7 @@ impl<B: CanBus> CanBackend<B> {
         match e.kind() {
             BusErrorKind::WouldBlock => self.counters.send_dropped += 1,
             BusErrorKind::Overrun => self.counters.overruns += 1,
+            BusErrorKind::Frame => self.counters.refused_frames += 1,
             _ => self.master.bus_failed(),
         }
     }
@@ -125,7 +130,7 @@ impl<B: CanBus> Backend for CanBackend<B> {
                 Ok(None) => break,
                 Err(e) => {
                     self.bus_error(&e);
-                    if e.kind() != BusErrorKind::Overrun {
+                    if !matches!(e.kind(), BusErrorKind::Overrun | BusErrorKind::Frame) {
                         break;
                     }
                 }
@@ -134,6 +139,9 @@ impl<B: CanBus> Backend for CanBackend<B> {
         if let Some(f) = self.master.fault() {
             if !self.reported {
                 self.reported = true;
+                // the safe state goes out now: the RT loop skips this tick's write and advance
+                // after an error
+                let _ = self.advance();
                 return Err(CanBackendError::Fault(f));
             }
             return Ok(self.last);
@@ -186,7 +194,9 @@ impl<B: CanBus> Backend for CanBackend<B> {
 
     fn untrusted_input(&self) -> u32 {
         let c = self.master.counters();
+        let refused = u32::try_from(self.counters.refused_frames).unwrap_or(u32::MAX);
         c.bad_frames
+            .saturating_add(refused)
             .saturating_add(c.unconfigured)
             .saturating_add(c.unexpected_sdo)
             .saturating_add(c.impossible_jumps)
