@@ -146,6 +146,10 @@ pub struct JumpRecord {
     pub min_z_thrust_m: f64,
     /// Foot x at the start of the thrust, m.
     pub x_foot_thrust_start_m: f64,
+    /// Foot (contact point) height when the thrust began, m: the ground as the robot's
+    /// sensors see it (a wire-sensor zero offset or a mat shifts it), which the thrust's
+    /// off-the-ground test is relative to.
+    pub z_foot_thrust_start_m: f64,
     /// Lift-off was detected during the thrust (else the flight phase began at t_N).
     pub lift_off: bool,
     /// Lift-off was detected at all: during the thrust, or after t_N when the springs were
@@ -350,7 +354,8 @@ impl JumpController {
                 // knee's deflection says and whichever way the base moves: a jump from rest
                 // keeps its foot down until it jumps (otherwise PI² learns to step the foot
                 // forward during the countermovement, a hop inside the "thrust")
-                let off_ground = foot_height >= c.contact.min_lift_off_height_m;
+                let off_ground = foot_height - self.record.z_foot_thrust_start_m
+                    >= c.contact.min_lift_off_height_m;
                 self.airborne_ticks = if off_ground {
                     self.airborne_ticks.saturating_add(1)
                 } else {
@@ -424,6 +429,8 @@ impl JumpController {
         self.record.min_z_thrust_m = s.z_m;
         self.airborne_ticks = 0;
         self.record.x_foot_thrust_start_m = s.x_m + self.config.geometry.foot_centre(s.joint_rad).x;
+        self.record.z_foot_thrust_start_m =
+            s.z_m + self.config.geometry.foot_contact(s.joint_rad).y;
         self.enter(JumpPhase::Thrust);
     }
 
@@ -601,6 +608,22 @@ mod tests {
         c.step(&skip, 1e-3);
         assert_eq!(c.phase(), JumpPhase::Flight);
         assert!(c.record().lift_off);
+    }
+
+    /// The ground 1 cm higher than the kinematics say (a wire-sensor zero offset, a mat): the
+    /// foot stands at 1 cm "height", and the thrust goes on — off the ground is relative to
+    /// where the foot stood when the thrust began.
+    #[test]
+    fn an_offset_ground_does_not_end_the_thrust() {
+        let cfg = JumpConfig::default();
+        let mut c =
+            JumpController::new(cfg, initial_jump_policy(cfg.thrust_duration_s)).expect("valid");
+        let mut s = standing(&c);
+        s.z_m += 0.01;
+        for _ in 0..150 {
+            c.step(&s, 1e-3);
+        }
+        assert_eq!(c.phase(), JumpPhase::Thrust);
     }
 
     #[test]

@@ -73,10 +73,13 @@ pub fn jump_metrics(t: &[TraceSample], stiffness: [f64; 2]) -> Result<JumpMetric
         .position(|s| s.phase == phase::THRUST)
         .ok_or(MetricsError::NoThrust)?;
     let (x0, z0, t0) = (t[start].base_m[0], t[start].base_m[1], t[start].t_s);
-    // lift-off: the first flight sample with the foot off the ground (the controller leaves
-    // the thrust when the foot is up, whatever the knee's deflection says)
-    let lo = (start..t.len())
-        .find(|&i| t[i].phase == phase::FLIGHT && t[i].foot_m[1] >= LIFT_OFF_FOOT_HEIGHT_M);
+    // lift-off: the first flight sample with the foot off the ground — above where it stood
+    // when the thrust began (the controller leaves the thrust when the foot is up, whatever
+    // the knee's deflection says)
+    let ground = t[start].foot_m[1];
+    let lo = (start..t.len()).find(|&i| {
+        t[i].phase == phase::FLIGHT && t[i].foot_m[1] - ground >= LIFT_OFF_FOOT_HEIGHT_M
+    });
     let min_z = t[start..lo.unwrap_or(t.len())]
         .iter()
         .filter(|s| s.phase == phase::THRUST)

@@ -52,9 +52,9 @@ pub enum PoolError {
         reason: String,
     },
     /// The daemon aborted a rollout for a reason that is not the policy's (its backend failed
-    /// or is not ready, an emergency stop, a stop command): not a cost, an error.
+    /// or is not ready, an emergency stop): not a cost, an error.
     #[error(
-        "robot `{robot}` aborted a rollout for a reason of its own (faults {faults:#x}: backend, stop or start failure); see its status and log"
+        "robot `{robot}` aborted a rollout for a reason of its own (faults {faults:#x}: backend failure, emergency stop or the robot could not be prepared); see its status and log"
     )]
     DaemonAborted {
         /// The robot.
@@ -158,14 +158,14 @@ fn run_one(
                         trace,
                     })
                 }
-                // the controller's faults (the low 16 bits) are the policy's failure; the
-                // daemon's own (backend, e-stop, start) or none at all (a stop command) are not
-                Outcome::Aborted if header.faults != 0 && header.faults < (1 << 16) => {
-                    Ok(RolloutResult {
-                        evaluation: task.failed(),
-                        trace,
-                    })
-                }
+                // the controller's faults (the low 16 bits) and a rollout that ran out of time
+                // (no fault bits: it never finished, e.g. hops that died out) are the policy's
+                // failure; the daemon's own (backend, e-stop, start: bits 16–18) are not (a stop
+                // command also ends the rollout without bits, and the next request is refused)
+                Outcome::Aborted if header.faults < (1 << 16) => Ok(RolloutResult {
+                    evaluation: task.failed(),
+                    trace,
+                }),
                 Outcome::Aborted => Err(AbortKind::Daemon(header.faults)),
                 Outcome::Rejected => Err(AbortKind::Rejected(
                     rejection.map_or_else(|| "no reason".to_string(), |r| r.to_string()),
