@@ -22,7 +22,6 @@ rates within a factor; the `[can]` config gives the master the guest's slow timi
 
 import os
 import socket
-import statistics
 import struct
 import subprocess
 import tempfile
@@ -481,8 +480,11 @@ def test_nmt_start_reached_the_drive_and_it_beats_at_the_written_period(booted):
     assert not [m for m in frames if m.arbitration_id == 0x182], "no TPDO1 from node 2 (absent)"
     assert all(bytes(m.data) == b"\x05" for m in beats), [bytes(m.data) for m in beats]
     intervals = [b.timestamp - a.timestamp for a, b in zip(beats, beats[1:])]
-    median = statistics.median(intervals)
-    assert 0.05 <= median <= 0.15, f"heartbeat intervals (100 ms written): {intervals}"
+    # under TCG the recording socket misses frames now and then (intervals of 2-5 periods are
+    # whole missed beats), so the period is the shortest interval, not the median
+    shortest = min(intervals)
+    assert 0.05 <= shortest <= 0.15, f"heartbeat intervals (100 ms written): {intervals}"
+    assert max(intervals) < 1.0, f"heartbeat intervals (100 ms written): {intervals}"
 
 
 def test_syncs_and_rpdos_follow_the_start(booted):

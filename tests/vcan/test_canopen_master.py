@@ -21,7 +21,6 @@ the watchdog itself is the test.
 
 import os
 import socket
-import statistics
 import struct
 import subprocess
 import tempfile
@@ -340,8 +339,11 @@ def test_heartbeats_come_at_the_producer_time(bus):
         beats = heartbeats(frames, n)
         assert all(bytes(m.data) == b"\x7f" for m in beats), f"node {n}: pre-operational 0x7F"
         intervals = [b.timestamp - a.timestamp for a, b in zip(beats, beats[1:])]
-        median = statistics.median(intervals)
-        assert 0.5 * period_s <= median <= 1.5 * period_s, f"node {n}: {intervals}"
+        # under TCG the receiving socket misses a frame now and then (an interval of two or
+        # more periods): the period is the shortest interval
+        shortest = min(intervals)
+        assert 0.5 * period_s <= shortest <= 1.5 * period_s, f"node {n}: {intervals}"
+        assert max(intervals) < 6 * period_s, f"node {n}: {intervals}"
     # 0 switches the heartbeat off
     set_heartbeat(bus, 0)
     time.sleep(0.5)
