@@ -61,16 +61,25 @@ impl Drop for Proc {
 /// The daemon's `[can]` timeouts for the guest. Under QEMU's TCG the RT loop manages a few
 /// hundred cycles per second and the emulator's TPDOs come in bursts with gaps of 20–200 ms
 /// (measured with a python-can sniffer in the guest): a TPDO tolerance of even 30 cycles gave
-/// random "TPDO missing" faults. So in the guest a cyclic TPDO may be missing 5000 cycles and a
-/// heartbeat 1 s before it is a fault: the faults tested here are found by the heartbeat
-/// consumer and the EMCY handling. The TPDO-timing faults (a silent node, late TPDOs) are
-/// tested cycle by cycle, with the robot's defaults (2 cycles, 250 ms), on the in-memory bus
-/// (`canopen/tests/master_with_nodes.rs`, `rt-daemon/tests/can_backend_with_emulator.rs`).
-const GUEST_CONFIG: &str =
-    "[can]\ntpdo_timeout_cycles = 5000\nheartbeat_timeout_ms = 1000\nboot_timeout_ms = 30000\n";
+/// random "TPDO missing" faults. So in the guest a heartbeat may be missing 1 s, and a cyclic
+/// TPDO 5000 cycles (the jump, and the faults found by the heartbeat consumer and the EMCY
+/// handling) or 1000 cycles against a 1500-cycle injected delay (the late-TPDO test). The
+/// TPDO timing with the robot's defaults (2 cycles, 250 ms) is tested cycle by cycle on the
+/// in-memory bus (`canopen/tests/master_with_nodes.rs`,
+/// `rt-daemon/tests/can_backend_with_emulator.rs`).
+fn guest_config(tpdo_timeout_cycles: u32) -> String {
+    format!(
+        "[can]\ntpdo_timeout_cycles = {tpdo_timeout_cycles}\nheartbeat_timeout_ms = 1000\nboot_timeout_ms = 30000\n"
+    )
+}
 
 /// The emulator (with `extra` arguments) and a CAN daemon for `robot` on the interface.
 fn robot_on_the_bus(robot: &str, extra: &[&str]) -> (Proc, Proc) {
+    robot_on_the_bus_with(robot, extra, 5000)
+}
+
+/// As [`robot_on_the_bus`], with the daemon's TPDO tolerance in cycles.
+fn robot_on_the_bus_with(robot: &str, extra: &[&str], tpdo_timeout_cycles: u32) -> (Proc, Proc) {
     let iface = iface();
     let mut args = vec![
         "emulate-can",
@@ -83,7 +92,7 @@ fn robot_on_the_bus(robot: &str, extra: &[&str]) -> (Proc, Proc) {
     let emulator = Proc::start("emulator", &args);
     std::thread::sleep(Duration::from_millis(300));
     let config = std::env::temp_dir().join(format!("vcan-{robot}.toml"));
-    std::fs::write(&config, GUEST_CONFIG).expect("the config is written");
+    std::fs::write(&config, guest_config(tpdo_timeout_cycles)).expect("the config is written");
     let daemon = Proc::start(
         "daemon",
         &[
@@ -158,10 +167,13 @@ fn a_vertical_jump_over_can_matches_the_simulated_backend() {
 /// Injects `fault` after the boot and waits for the daemon's status to report `kind` on
 /// `node` (the `MasterFault` code: kind in bits 8–15, node in 0–7) with the daemon in its
 /// fault mode.
-fn fault_reaches_the_status(fault: &str, kind: u32, node: u32) {
+fn fault_reaches_the_status(fault: &str, kind: u32, node: u32, tpdo_timeout_cycles: u32) {
     let robot = unique_robot("canfault");
-    let (emulator, daemon) =
-        robot_on_the_bus(&robot, &["--fault", fault, "--fault-after-ms", "1500"]);
+    let (emulator, daemon) = robot_on_the_bus_with(
+        &robot,
+        &["--fault", fault, "--fault-after-ms", "1500"],
+        tpdo_timeout_cycles,
+    );
     let mut client = learner::client::DaemonClient::connect(&robot).expect("iceoryx2");
     let deadline = Instant::now() + Duration::from_secs(60);
     loop {
@@ -196,17 +208,25 @@ fn fault_reaches_the_status(fault: &str, kind: u32, node: u32) {
 #[ignore = "needs vcan: scripts/vm-can-test"]
 fn a_silent_drive_is_reported() {
     // with the TPDO tolerance of the guest, a silent node is caught by its missing heartbeat
-    fault_reaches_the_status("silent:2", 1, 2);
+    fault_reaches_the_status("silent:2", 1, 2, 5000);
 }
 
 #[test]
 #[ignore = "needs vcan: scripts/vm-can-test"]
 fn a_stopped_heartbeat_is_reported() {
-    fault_reaches_the_status("no-heartbeat:1", 1, 1);
+    fault_reaches_the_status("no-heartbeat:1", 1, 1, 5000);
 }
 
 #[test]
 #[ignore = "needs vcan: scripts/vm-can-test"]
 fn an_emergency_message_is_reported() {
-    fault_reaches_the_status("emcy:1", 2, 1);
+    fault_reaches_the_status("emcy:1", 2, 1, 5000);
+}
+
+/// Late TPDOs: the encoder sends each SYNC's TPDO 1500 SYNCs late, a gap far beyond the guest's
+/// scheduling bursts (≤ ~200 ms), caught with a tolerance of 1000 cycles.
+#[test]
+#[ignore = "needs vcan: scripts/vm-can-test"]
+fn late_encoder_tpdos_are_reported() {
+    fault_reaches_the_status("delay-tpdo:3:1500", 4, 3, 1000);
 }

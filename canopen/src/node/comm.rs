@@ -20,7 +20,7 @@ use crate::node::objects::{CommObjects, HEARTBEAT_CONSUMERS};
 /// Frames waiting for the bus.
 const OUTBOX: usize = 32;
 /// TPDOs held back by an injected delay.
-const DELAY_LINE: usize = 128;
+const DELAY_LINE: usize = 2 * super::MAX_TPDO_DELAY_CYCLES as usize + 64;
 
 /// The shared communication state of a node.
 #[derive(Debug, Clone)]

@@ -21,12 +21,12 @@ pub enum InjectedFault {
     /// The node sends each SYNC's TPDOs this many SYNCs late (1..=[`MAX_TPDO_DELAY_CYCLES`]).
     DelayTpdo {
         /// SYNC cycles.
-        cycles: u8,
+        cycles: u16,
     },
 }
 
 /// The longest TPDO delay that can be injected, in SYNC cycles.
-pub const MAX_TPDO_DELAY_CYCLES: u8 = 50;
+pub const MAX_TPDO_DELAY_CYCLES: u16 = 2000;
 
 /// Why a fault cannot be injected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -34,7 +34,7 @@ pub enum InjectError {
     /// A TPDO delay of 0 or above [`MAX_TPDO_DELAY_CYCLES`].
     DelayOutOfRange {
         /// The delay asked for.
-        cycles: u8,
+        cycles: u16,
     },
     /// Error code 0 is "error reset", not an error.
     ErrorResetCode,
@@ -67,7 +67,7 @@ pub struct FaultInjection {
     /// No heartbeats.
     pub no_heartbeat: bool,
     /// TPDOs are sent this many SYNCs late (0: on time).
-    pub tpdo_delay_cycles: u8,
+    pub tpdo_delay_cycles: u16,
 }
 
 /// Why a node faulted or raised an emergency.

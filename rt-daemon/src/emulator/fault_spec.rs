@@ -19,7 +19,7 @@ use canopen::node::{InjectedFault, MAX_TPDO_DELAY_CYCLES};
 /// The default error code of `emcy`: continuous over-current (CiA 402).
 pub const DEFAULT_EMCY_CODE: u16 = 0x2310;
 /// The default delay of `delay-tpdo`, SYNC cycles.
-pub const DEFAULT_TPDO_DELAY: u8 = 5;
+pub const DEFAULT_TPDO_DELAY: u16 = 5;
 
 /// One fault for one node.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -99,7 +99,7 @@ impl FromStr for FaultSpec {
             ("delay-tpdo", None) => InjectedFault::DelayTpdo {
                 cycles: DEFAULT_TPDO_DELAY,
             },
-            ("delay-tpdo", Some(a)) => match a.parse::<u8>() {
+            ("delay-tpdo", Some(a)) => match a.parse::<u16>() {
                 Ok(cycles @ 1..) if cycles <= MAX_TPDO_DELAY_CYCLES => {
                     InjectedFault::DelayTpdo { cycles }
                 }
@@ -164,8 +164,8 @@ mod tests {
             ("loud:1", "unknown fault kind `loud`"),
             ("silent:4", "node `4`"),
             ("silent:1:2", "takes no argument"),
-            ("delay-tpdo:1:0", "1..=50"),
-            ("delay-tpdo:1:99", "1..=50"),
+            ("delay-tpdo:1:0", "1..=2000"),
+            ("delay-tpdo:1:2001", "1..=2000"),
             ("emcy:1:0", "no error"),
             ("emcy:1:xyz", "16-bit error code"),
             ("emcy:1:2:3", "too many"),
