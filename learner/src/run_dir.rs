@@ -360,22 +360,12 @@ fn write_jump_figure(dir: &Path, a: &[TraceSample], b: &[TraceSample]) -> std::i
     write_atomic(
         dir,
         "jump.svg",
-        &line_chart(
+        &initial_vs_learned(
             "Initial and learned jump (cf. Fig. 5)",
             "time from thrust start [s]",
             "base height z [m]",
-            &[
-                Series {
-                    label: "initial",
-                    points: &a,
-                    color: "#7f7f7f",
-                },
-                Series {
-                    label: "learned",
-                    points: &b,
-                    color: "#d62728",
-                },
-            ],
+            &a,
+            &b,
         ),
     )
 }
@@ -409,23 +399,40 @@ fn write_spring_figure(
     write_atomic(
         dir,
         "spring.svg",
-        &line_chart(
+        &initial_vs_learned(
             "Initial (linear) and learned virtual spring in one stance (cf. Fig. 9)",
             "leg compression l_td − l [m]",
             "spring force c_z(η)·(l0_z − l) [N]",
-            &[
-                Series {
-                    label: "initial",
-                    points: &a,
-                    color: "#7f7f7f",
-                },
-                Series {
-                    label: "learned",
-                    points: &b,
-                    color: "#d62728",
-                },
-            ],
+            &a,
+            &b,
         ),
+    )
+}
+
+/// A chart of an initial (grey) and a learned (red) curve.
+fn initial_vs_learned(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    initial: &[(f64, f64)],
+    learned: &[(f64, f64)],
+) -> String {
+    line_chart(
+        title,
+        x_label,
+        y_label,
+        &[
+            Series {
+                label: "initial",
+                points: initial,
+                color: "#7f7f7f",
+            },
+            Series {
+                label: "learned",
+                points: learned,
+                color: "#d62728",
+            },
+        ],
     )
 }
 

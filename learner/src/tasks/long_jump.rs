@@ -4,10 +4,10 @@
 //! σ = 1.35 rad/s. Distances are foot positions relative to where the foot stood when the
 //! thrust began (x̂_foot,th), so the target is the jump's length.
 
-use super::{Evaluation, LearningTask, Metrics, jump, jump_dimensions};
+use super::{Evaluation, LearningTask, Metrics, jump, jump_dimensions, jump_layout, jump_range};
 use crate::metrics::{JumpMetrics, MetricsError};
 use crate::pi2::Dimension;
-use shm_schema::{SettingsRange, Task, TaskSettings, TraceSample, phase};
+use shm_schema::{Task, TaskSettings, TraceSample, phase};
 
 /// ẑ_ap when none is given: the apex base height of the hand-made initial jump with the
 /// compensation force on (measured on the default model: `learner eval --task long-jump`
@@ -71,7 +71,7 @@ impl LearningTask for LongJumpTask {
         self.settings
     }
     fn layout(&self) -> Vec<usize> {
-        vec![controller_core::jump::JUMP_BASIS_PER_JOINT; 2]
+        jump_layout()
     }
     fn dimensions(&self) -> Vec<Dimension> {
         jump_dimensions(self.settings.thrust_duration_s)
@@ -80,8 +80,7 @@ impl LearningTask for LongJumpTask {
         vec![1.35, 1.35]
     }
     fn range(&self, _dim: usize) -> (f64, f64) {
-        let v = SettingsRange::JUMP_VELOCITY_RADPS;
-        (-v, v)
+        jump_range()
     }
     fn evaluate(&self, samples: &[TraceSample]) -> Result<Evaluation, MetricsError> {
         let m = jump(samples)?;

@@ -141,6 +141,17 @@ fn jump_dimensions(thrust_duration_s: f64) -> Vec<Dimension> {
     ]
 }
 
+/// The jump policies' layout: 5 parameters per joint, hip then knee.
+fn jump_layout() -> Vec<usize> {
+    vec![controller_core::jump::JUMP_BASIS_PER_JOINT; 2]
+}
+
+/// The jump policies' parameter range: the daemon's motor-velocity limit.
+fn jump_range() -> (f64, f64) {
+    let v = shm_schema::SettingsRange::JUMP_VELOCITY_RADPS;
+    (-v, v)
+}
+
 /// SEA spring stiffness (Nm/rad) used for the stored-energy figure of the jump metrics.
 pub const SPRING_STIFFNESS: [f64; 2] = [70.0, 70.0];
 

@@ -2,10 +2,10 @@
 //! with Δz of eq. 6 and Δx of eq. 7), no immediate or control cost; 10 parameters (5 Gaussians
 //! per joint over t_N = 0.3 s, desired motor velocities), σ = 1.2 rad/s in simulation.
 
-use super::{Evaluation, LearningTask, Metrics, jump, jump_dimensions};
+use super::{Evaluation, LearningTask, Metrics, jump, jump_dimensions, jump_layout, jump_range};
 use crate::metrics::MetricsError;
 use crate::pi2::Dimension;
-use shm_schema::{SettingsRange, Task, TaskSettings, TraceSample};
+use shm_schema::{Task, TaskSettings, TraceSample};
 
 /// Cost given to an aborted jump: worse than any jump (real costs are a few tenths at most).
 pub const FAILED_JUMP_COST: f64 = 1.0;
@@ -33,7 +33,7 @@ impl LearningTask for VerticalJumpTask {
         self.settings
     }
     fn layout(&self) -> Vec<usize> {
-        vec![controller_core::jump::JUMP_BASIS_PER_JOINT; 2]
+        jump_layout()
     }
     fn dimensions(&self) -> Vec<Dimension> {
         jump_dimensions(self.settings.thrust_duration_s)
@@ -42,8 +42,7 @@ impl LearningTask for VerticalJumpTask {
         vec![1.2, 1.2]
     }
     fn range(&self, _dim: usize) -> (f64, f64) {
-        let v = SettingsRange::JUMP_VELOCITY_RADPS;
-        (-v, v)
+        jump_range()
     }
     fn evaluate(&self, samples: &[TraceSample]) -> Result<Evaluation, MetricsError> {
         let m = jump(samples)?;
