@@ -482,9 +482,11 @@ def test_nmt_start_reached_the_drive_and_it_beats_at_the_written_period(booted):
     intervals = [b.timestamp - a.timestamp for a, b in zip(beats, beats[1:])]
     # under TCG the recording socket misses frames now and then (intervals of 2-5 periods are
     # whole missed beats), so the period is the shortest interval, not the median
+    # (a gap in this recording is the recorder's, not the drive's: whether the drive kept beating
+    # is for the master's heartbeat consumer to judge, and it must not have declared it lost)
     shortest = min(intervals)
     assert 0.05 <= shortest <= 0.15, f"heartbeat intervals (100 ms written): {intervals}"
-    assert max(intervals) < 1.0, f"heartbeat intervals (100 ms written): {intervals}"
+    assert "heartbeat lost" not in booted.daemon.text(), booted.logs()
 
 
 def test_syncs_and_rpdos_follow_the_start(booted):

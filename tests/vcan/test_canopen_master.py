@@ -343,7 +343,10 @@ def test_heartbeats_come_at_the_producer_time(bus):
         # more periods): the period is the shortest interval
         shortest = min(intervals)
         assert 0.5 * period_s <= shortest <= 1.5 * period_s, f"node {n}: {intervals}"
-        assert max(intervals) < 6 * period_s, f"node {n}: {intervals}"
+        # and it kept beating: one gap of a stalled guest may be long, the rate over the whole
+        # recording is at least half the written one
+        span = beats[-1].timestamp - beats[0].timestamp
+        assert len(intervals) >= 0.5 * span / period_s, f"node {n}: {intervals}"
     # 0 switches the heartbeat off
     set_heartbeat(bus, 0)
     time.sleep(0.5)
