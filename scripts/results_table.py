@@ -17,13 +17,15 @@ def load(p):
 def main(out):
     out = Path(out)
     vj = load(out / "vertical-jump/summary.json")
+    vc = load(out / "vertical-jump-constant-noise/summary.json")
     tw = load(out / "twin/summary.json")
     tr = load(out / "twin-transfer.json")
     lj = load(out / "long-jump/summary.json")
     hop = load(out / "hop/summary.json")
     mm = lambda m: f"{1e3 * m:.0f}"
     i, f, fs = vj["initial"], vj["final"], vj["final_std"]
-    per = vj["final_per_session"]
+    offsets = lambda run: ", ".join(f"{1e3 * s['touchdown_offset_m']:+.0f}"
+                                    for s in run["final_per_session"])
     rows = [
         ("vertical jump height (sim)",
          "47 mm initial → 84 mm sim-learned (run on hardware) → 105 mm (learned on hardware)",
@@ -31,8 +33,12 @@ def main(out):
          f"({f['jump_height_m'] / i['jump_height_m']:.1f}×, {vj['sessions']} sessions, "
          f"{vj['rollouts']} rollouts each)"),
         ("touchdown offset |Δx|", "38 → 31 → 3 mm",
-         f"{abs(1e3 * i['touchdown_offset_m']):.0f} mm → per session "
-         + ", ".join(f"{1e3 * s['touchdown_offset_m']:+.0f}" for s in per) + " mm"),
+         f"{abs(1e3 * i['touchdown_offset_m']):.0f} mm → per session {offsets(vj)} mm "
+         f"(σ × {vj['noise_decay']} per update)"),
+        ("… with the paper's constant σ", "σ = 1.2 rad/s throughout",
+         f"height {mm(vc['final']['jump_height_m'])} ± {mm(vc['final_std']['jump_height_m'])} mm, "
+         f"offset per session {offsets(vc)} mm, converged after "
+         f"{vc['converged_at_rollout']:.0f} rollouts (max {vc['converged_at_rollout_max']:.0f})"),
         ("countermovement", "the body first lowers, storing energy in the springs",
          f"base lowers {mm(i['countermovement_depth_m'])} → {mm(f['countermovement_depth_m'])} "
          f"± {mm(fs['countermovement_depth_m'])} mm before the push; peak spring energy "

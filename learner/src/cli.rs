@@ -46,6 +46,10 @@ pub struct Learn {
     /// 1.35 for the long jump); N/m of the stiffness weights for hopping (paper: 300).
     #[arg(long)]
     pub noise: Option<f64>,
+    /// Factor on the noise per update: update u + 1 explores with σ·γ^u (1: the paper's
+    /// constant noise; scripts/demo learns the vertical jump with 0.95).
+    #[arg(long, default_value_t = 1.0)]
+    pub noise_decay: f64,
     /// Seed of the exploration noise (session k uses seed + k).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,

@@ -61,6 +61,7 @@ fn config(task: &dyn LearningTask, learn: &Learn, default_updates: usize) -> Ses
     cfg.rollouts = learn.rollouts;
     cfg.reuse = learn.reuse;
     cfg.seed = learn.seed;
+    cfg.noise_decay = learn.noise_decay;
     if let Some(n) = learn.noise {
         cfg.noise = match task.task() {
             // --noise sets the stiffness weights' σ; the lengths keep theirs

@@ -43,11 +43,14 @@ pub struct Pi2State {
 /// PI² with reuse of the best rollouts (paper: K = 10 new rollouts per update plus the 5 best of
 /// the previous update, whose noise is recomputed against the current mean; the first update
 /// runs K + 5 new rollouts). Exploration noise ε ~ N(0, σ_d²) per parameter, constant over a
-/// rollout; executed parameters are clamped to the daemon's admissible ranges.
+/// rollout; executed parameters are clamped to the daemon's admissible ranges. With a noise
+/// decay γ < 1 (not in the paper, which keeps σ constant; [`Pi2::with_decay`]) update u + 1
+/// explores with σ·γ^u.
 #[derive(Debug, Clone)]
 pub struct Pi2 {
     dims: Vec<Dimension>,
     sigma: Vec<f64>,
+    decay: f64,
     ranges: Vec<(f64, f64)>,
     rollouts: usize,
     reuse: usize,
@@ -75,6 +78,7 @@ impl Pi2 {
         Ok(Self {
             dims,
             sigma,
+            decay: 1.0,
             ranges,
             rollouts,
             reuse,
@@ -85,6 +89,22 @@ impl Pi2 {
             },
             asked: Vec::new(),
         })
+    }
+
+    /// Shrinks the exploration noise by `decay` (0 < γ ≤ 1) per update done: update u + 1
+    /// explores with σ·γ^u.
+    pub fn with_decay(mut self, decay: f64) -> Result<Self, Pi2Error> {
+        if !(decay > 0.0 && decay <= 1.0) {
+            return Err(Pi2Error::Setting("the noise decay must be in (0, 1]"));
+        }
+        self.decay = decay;
+        Ok(self)
+    }
+
+    /// The exploration noise σ per dimension of the next update.
+    pub fn sigma(&self) -> Vec<f64> {
+        let scale = self.decay.powi(self.state.updates as i32);
+        self.sigma.iter().map(|s| s * scale).collect()
     }
 
     /// Continues from a checkpointed state.
@@ -130,13 +150,14 @@ impl Optimizer for Pi2 {
         } else {
             self.rollouts
         };
+        let sigma = self.sigma();
         self.asked = (0..fresh)
             .map(|_| {
                 (0..self.dims.len())
                     .map(|d| {
                         self.state.theta[d]
                             .iter()
-                            .map(|t| self.clamp(d, t + self.sigma[d] * normal(rng)))
+                            .map(|t| self.clamp(d, t + sigma[d] * normal(rng)))
                             .collect()
                     })
                     .collect()
@@ -227,6 +248,46 @@ mod tests {
         }
         assert!((opt.mean()[0][0] - 0.5).abs() < 0.2, "{:?}", opt.mean());
         assert_eq!(opt.state().updates, 20);
+    }
+
+    /// With a decay γ, update u + 1 explores with σ·γ^u: the spread of the asked parameters
+    /// around the mean shrinks by γ per update; γ outside (0, 1] is refused.
+    #[test]
+    fn the_noise_decays_per_update() {
+        let dims = vec![Dimension {
+            basis: vec![vec![1.0]],
+            control_cost: 0.0,
+        }];
+        let new = |decay| {
+            Pi2::new(
+                dims.clone(),
+                vec![vec![0.0]],
+                vec![1.0],
+                vec![(-1e3, 1e3)],
+                400,
+                0,
+            )
+            .expect("valid")
+            .with_decay(decay)
+        };
+        assert!(new(0.0).is_err() && new(1.5).is_err() && new(f64::NAN).is_err());
+        let mut opt = new(0.5).expect("valid");
+        let mut rng = StdRng::seed_from_u64(7);
+        for u in 0..3 {
+            assert_eq!(opt.sigma(), vec![0.5f64.powi(u)]);
+            let mean = opt.mean()[0][0];
+            let asked = opt.ask(&mut rng);
+            let spread = (asked.iter().map(|p| (p[0][0] - mean).powi(2)).sum::<f64>()
+                / asked.len() as f64)
+                .sqrt();
+            let expected = 0.5f64.powi(u);
+            assert!(
+                (spread / expected - 1.0).abs() < 0.15,
+                "update {u}: {spread} vs {expected}"
+            );
+            let evals: Vec<Evaluation> = asked.iter().map(|p| eval(p[0][0].powi(2), 1)).collect();
+            opt.tell(&evals).expect("an update");
+        }
     }
 
     #[test]

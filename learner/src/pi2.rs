@@ -65,6 +65,9 @@ pub enum Pi2Error {
     /// A cost or noise value is not finite.
     #[error("a non-finite {0}")]
     NonFinite(&'static str),
+    /// A setting outside its range.
+    #[error("{0}")]
+    Setting(&'static str),
 }
 
 /// M·ε with M = g gᵀ/(gᵀg): the projection of ε onto g.

@@ -195,6 +195,7 @@ pub fn write_run(
                 ("rollouts", result.rollouts.to_string()),
                 ("updates", run.cfg.updates.to_string()),
                 ("noise", format!("{:?}", run.cfg.noise)),
+                ("noise_decay", run.cfg.noise_decay.to_string()),
                 ("seed", (run.cfg.seed + best as u64).to_string()),
                 ("cost", last.cost.to_string()),
             ],
@@ -313,6 +314,7 @@ pub fn write_run(
         "sessions": results.len(),
         "seed": run.cfg.seed,
         "noise": run.cfg.noise,
+        "noise_decay": run.cfg.noise_decay,
         "robots": pool.robots(),
     });
     if task == Task::Hop {

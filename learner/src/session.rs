@@ -24,10 +24,18 @@ pub struct SessionConfig {
     pub rollouts: usize,
     /// Best rollouts of the previous update reused.
     pub reuse: usize,
-    /// Exploration noise σ per dimension.
+    /// Exploration noise σ per dimension (of the first update).
     pub noise: Vec<f64>,
+    /// Factor γ on the noise per update (update u + 1 explores with σ·γ^u); 1: the paper's
+    /// constant noise.
+    #[serde(default = "constant_noise")]
+    pub noise_decay: f64,
     /// Seed of the exploration noise.
     pub seed: u64,
+}
+
+fn constant_noise() -> f64 {
+    1.0
 }
 
 impl SessionConfig {
@@ -38,6 +46,7 @@ impl SessionConfig {
             rollouts: 10,
             reuse: 5,
             noise: task.default_noise(),
+            noise_decay: 1.0,
             seed: 1,
         }
     }
@@ -62,6 +71,12 @@ impl SessionConfig {
                 "the noise must be positive and finite, one value per dimension ({}), got {:?}",
                 task.layout().len(),
                 self.noise
+            )));
+        }
+        if !(self.noise_decay > 0.0 && self.noise_decay <= 1.0) {
+            return Err(LearnError::Config(format!(
+                "--noise-decay must be in (0, 1], got {}",
+                self.noise_decay
             )));
         }
         Ok(())
@@ -192,7 +207,8 @@ pub fn run_session(
         ranges,
         cfg.rollouts,
         cfg.reuse,
-    )?;
+    )?
+    .with_decay(cfg.noise_decay)?;
     let point = |update: usize, e: crate::tasks::Evaluation, theta: Vec<f64>| CurvePoint {
         update,
         rollouts: cfg.rollouts_after(update),
@@ -293,6 +309,27 @@ mod tests {
         assert_ne!(a, b);
         assert_ne!(a, c);
         assert_eq!(a, update_rng(1, 1).random::<u64>());
+    }
+
+    /// A run directory written before the noise decay existed resumes with the paper's
+    /// constant noise; a decay outside (0, 1] is refused before anything runs.
+    #[test]
+    fn the_noise_decay_defaults_to_constant_and_is_checked() {
+        let old = r#"{"updates":30,"rollouts":10,"reuse":5,"noise":[1.2,1.2],"seed":2}"#;
+        let cfg: SessionConfig = serde_json::from_str(old).expect("an old config");
+        assert_eq!(cfg.noise_decay, 1.0);
+        let task = crate::tasks::VerticalJumpTask::default();
+        assert!(cfg.check(&task).is_ok());
+        for bad in [0.0, -0.5, 1.01, f64::NAN] {
+            let c = SessionConfig {
+                noise_decay: bad,
+                ..cfg.clone()
+            };
+            assert!(
+                matches!(c.check(&task), Err(LearnError::Config(_))),
+                "{bad}"
+            );
+        }
     }
 
     #[test]

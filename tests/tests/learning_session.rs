@@ -101,3 +101,31 @@ fn several_sessions_are_reported_as_mean_and_std() {
         "{header}"
     );
 }
+
+/// The vertical-jump results for full sessions (30 updates, K = 10, 5 reused) with the
+/// noise shrinking by 0.9 per update, as `scripts/demo` learns it: every session at least 1.7×
+/// the initial jump, landing within 10 mm of its start, a countermovement of at least 10 mm,
+/// converged within 300 rollouts.
+#[test]
+fn full_sessions_with_a_decaying_noise_jump_high_and_land_where_they_started() {
+    let dir = tempfile::tempdir().expect("a temp dir");
+    let out = dir.path().join("run");
+    let robot = unique_robot("decay");
+    let v = session(
+        &["--sessions", "2", "--noise-decay", "0.9", "--seed", "1"],
+        &robot,
+        &out,
+    );
+    assert_eq!(v["noise_decay"], 0.9);
+    let initial = v["initial"]["jump_height_m"].as_f64().expect("height");
+    for s in v["final_per_session"].as_array().expect("sessions") {
+        let h = s["jump_height_m"].as_f64().expect("height");
+        let dx = s["touchdown_offset_m"].as_f64().expect("offset");
+        let cm = s["countermovement_depth_m"].as_f64().expect("depth");
+        assert!(h >= 1.7 * initial, "{h} vs initial {initial}");
+        assert!(dx.abs() <= 0.010, "offset {dx} m");
+        assert!(cm >= 0.010, "countermovement {cm} m");
+    }
+    let converged = v["converged_at_rollout_max"].as_f64().expect("converged");
+    assert!(converged <= 300.0, "{converged}");
+}
