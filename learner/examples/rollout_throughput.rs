@@ -1,7 +1,8 @@
 //! Rollout throughput through iceoryx2 against one freerun daemon, and the IPC overhead per
-//! rollout: the round trip (request sent → trace received) minus the rollout's own compute
-//! time as the daemon's RT thread measured it (`TraceHeader::rollout_wall_ns`); the cost is
-//! computed on the trace in shared memory, as a learner would. Prints one JSON line. Run with `scripts/bench-rollouts` (release build).
+//! rollout: the round trip (request sent → trace in the learner's hands) minus the rollout's
+//! own compute time as the daemon's RT thread measured it (`TraceHeader::rollout_wall_ns`).
+//! The cost is then computed on the trace in shared memory, as a learner would; that pass is
+//! the learner's work, reported apart (`cost_pass_mean_us`), and inside the rollouts per second. Prints one JSON line. Run with `scripts/bench-rollouts` (release build).
 //!
 //!   rollout_throughput [--task vertical-jump|long-jump|hop] [--rollouts N] [--robot NAME]
 
@@ -43,23 +44,26 @@ fn main() -> anyhow::Result<()> {
     }
     let mut round_us = Vec::with_capacity(n);
     let mut compute_us = Vec::with_capacity(n);
+    let mut cost_us = Vec::with_capacity(n);
     let mut samples = 0usize;
     let t0 = Instant::now();
     for _ in 0..n {
         let start = Instant::now();
         // what a learner does with a trace: one pass for the cost, in shared memory
-        let (outcome, wall_ns, len, cost) = client.rollout_with(
+        let (outcome, wall_ns, len, cost, in_hand, costed) = client.rollout_with(
             RolloutRequest::new(task, 0, &params),
             Duration::from_secs(30),
             |h, o, _, s| {
+                let in_hand = Instant::now();
                 let cost = match task {
                     Task::Hop => learner::metrics::hop_metrics(s, 10, 4).map(|m| m.cost),
                     _ => learner::metrics::jump_metrics(s, [70.0, 70.0]).map(|m| m.cost),
                 };
-                (o, h.rollout_wall_ns, s.len(), cost)
+                (o, h.rollout_wall_ns, s.len(), cost, in_hand, Instant::now())
             },
         )?;
-        let rt = start.elapsed().as_secs_f64() * 1e6;
+        let rt = (in_hand - start).as_secs_f64() * 1e6;
+        cost_us.push((costed - in_hand).as_secs_f64() * 1e6);
         anyhow::ensure!(
             outcome == Outcome::Completed,
             "a rollout did not complete: {outcome:?}"
@@ -81,7 +85,7 @@ fn main() -> anyhow::Result<()> {
     println!(
         "{{\"task\": \"{}\", \"rollouts\": {n}, \"rollouts_per_s\": {:.1}, \"samples_per_rollout\": {:.0}, \
          \"roundtrip_mean_us\": {:.1}, \"compute_mean_us\": {:.1}, \"ipc_overhead_mean_us\": {:.1}, \
-         \"ipc_overhead_p50_us\": {:.1}, \"ipc_overhead_p99_us\": {:.1}}}",
+         \"ipc_overhead_p50_us\": {:.1}, \"ipc_overhead_p99_us\": {:.1}, \"cost_pass_mean_us\": {:.1}}}",
         task.name(),
         n as f64 / wall,
         samples as f64 / n as f64,
@@ -89,7 +93,8 @@ fn main() -> anyhow::Result<()> {
         mean(&compute_us),
         mean(&overhead),
         pct(0.5),
-        pct(0.99)
+        pct(0.99),
+        mean(&cost_us)
     );
     Ok(())
 }

@@ -241,7 +241,9 @@ impl DaemonClient {
                     reason,
                     detail: h.reason_detail,
                 });
-                return Ok(f(&h, outcome, rejection, s.payload()));
+                // the rollout's samples are the first sample_count (validated above)
+                let samples = &s.payload()[..h.sample_count as usize];
+                return Ok(f(&h, outcome, rejection, samples));
             }
             self.poll_status()?;
             if let Some((_, at)) = self.last_status {

@@ -55,7 +55,7 @@ impl core::fmt::Display for NameError {
     }
 }
 
-/// The service name `<robot>/v<SCHEMA_VERSION>/<service>`, e.g. `leg0/v2/rollout-request`.
+/// The service name `<robot>/v<SCHEMA_VERSION>/<service>`, e.g. `leg0/v3/rollout-request`.
 pub fn service_name(
     robot: &str,
     service: Service,
@@ -102,7 +102,7 @@ mod tests {
     #[test]
     fn names_carry_robot_and_version() {
         let n = service_name("leg0", Service::RolloutRequest).expect("valid");
-        assert_eq!(n.as_str(), "leg0/v2/rollout-request");
+        assert_eq!(n.as_str(), "leg0/v3/rollout-request");
         assert_eq!(service_name("", Service::Status), Err(NameError::RobotName));
         assert_eq!(
             service_name("leg/0", Service::Status),

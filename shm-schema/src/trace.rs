@@ -53,7 +53,9 @@ pub struct TraceHeader {
     pub reason_detail: u32,
     /// Faults latched during the rollout (controller-core's `Faults` bits).
     pub faults: u32,
-    /// Number of samples in the slice.
+    /// Number of samples of the rollout: the first `sample_count` of the slice (the daemon
+    /// writes a rollout straight into the shared memory it sends, a slice lent before the
+    /// rollout's length is known, so the slice may be longer; what follows is not this trace's).
     pub sample_count: u32,
     /// Time between samples, s.
     pub dt_s: f64,
@@ -85,7 +87,8 @@ impl Default for TraceHeader {
 }
 
 impl TraceHeader {
-    /// Checks version, codes and counts against the slice actually received.
+    /// Checks version, codes and counts against the slice actually received (at least
+    /// `sample_count` long).
     pub fn validate(&self, slice_len: usize) -> Result<(Outcome, RejectReason), SchemaError> {
         if self.schema_version != SCHEMA_VERSION {
             return Err(SchemaError::Version {
@@ -100,7 +103,7 @@ impl TraceHeader {
             field: "reason",
             code: self.reason,
         })?;
-        if self.sample_count as usize != slice_len || slice_len > MAX_TRACE_SAMPLES {
+        if self.sample_count as usize > slice_len || slice_len > MAX_TRACE_SAMPLES {
             return Err(SchemaError::OutOfRange {
                 field: "sample_count",
             });
@@ -187,4 +190,39 @@ pub mod phase {
     pub const HOP_FLIGHT: u32 = 5;
     /// Hopping: on the ground.
     pub const STANCE: u32 = 6;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The rollout's samples are the first `sample_count` of the slice: a longer slice is
+    /// valid, a shorter one or one beyond the maximum is not; version and codes are checked.
+    #[test]
+    fn a_header_is_checked_against_its_slice() {
+        let h = TraceHeader {
+            outcome: Outcome::Completed as u32,
+            sample_count: 3,
+            ..TraceHeader::default()
+        };
+        assert_eq!(h.validate(3), Ok((Outcome::Completed, RejectReason::None)));
+        assert!(h.validate(MAX_TRACE_SAMPLES).is_ok());
+        let short = Err(SchemaError::OutOfRange {
+            field: "sample_count",
+        });
+        assert_eq!(h.validate(2), short);
+        assert_eq!(h.validate(MAX_TRACE_SAMPLES + 1), short);
+        let old = TraceHeader {
+            schema_version: SCHEMA_VERSION - 1,
+            ..h
+        };
+        assert!(matches!(old.validate(3), Err(SchemaError::Version { .. })));
+        let odd = TraceHeader { outcome: 99, ..h };
+        assert!(matches!(
+            odd.validate(3),
+            Err(SchemaError::UnknownCode { .. })
+        ));
+        let no_dt = TraceHeader { dt_s: 0.0, ..h };
+        assert!(no_dt.validate(3).is_err());
+    }
 }

@@ -130,3 +130,34 @@ fn learner_starts_a_simulated_daemon_when_none_answers_and_stops_it() {
         "the learner left its daemon running"
     );
 }
+
+/// The daemon writes each rollout straight into the shared memory it sends (a buffer longer
+/// than the rollout): a short trace after a long one carries only its own samples, equal to
+/// the same rollout's trace before the long one, and the client sees exactly `sample_count`.
+#[test]
+fn a_short_trace_after_a_long_one_is_its_own() {
+    let robot = unique_robot("zero-copy");
+    let daemon = Daemon::start(&robot, "freerun");
+    let mut client = daemon.client();
+    let mut run = |task: Task| {
+        let params = learner::policy_file::PolicyFile::initial(task).parameters;
+        let trace = client
+            .rollout(
+                RolloutRequest::new(task, 0, &params),
+                Duration::from_secs(30),
+            )
+            .expect("a trace");
+        assert_eq!(trace.outcome, Outcome::Completed, "{task:?}");
+        assert_eq!(trace.header.sample_count as usize, trace.samples.len());
+        trace.samples
+    };
+    // more rollouts than the daemon's trace pool has samples, so that buffers are reused
+    let first = run(Task::VerticalJump);
+    for _ in 0..6 {
+        let hop = run(Task::Hop);
+        assert!(hop.len() > 2 * first.len(), "{} vs {}", hop.len(), first.len());
+        let jump = run(Task::VerticalJump);
+        assert_eq!(jump.len(), first.len());
+        assert!(jump == first, "the jump's trace changed after a hop");
+    }
+}

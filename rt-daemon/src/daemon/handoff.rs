@@ -2,15 +2,21 @@
 //! one-slot mailbox for the next request, a trace slot that is owned by one side at a time,
 //! and command flags. Each is a small state machine on one atomic; the side that owns a state
 //! is the only one touching the data, so the `UnsafeCell`s are never aliased mutably.
+//!
+//! The trace slot writes its samples into a buffer the I/O thread lends it — the payload of a
+//! loaned iceoryx2 sample, so a finished trace goes out without a copy — or, when none is
+//! lent, into its own buffer.
 
 use shm_schema::{TraceHeader, TraceSample, ValidRequest};
 use std::cell::UnsafeCell;
+use std::ptr::NonNull;
 use std::sync::atomic::{AtomicU8, AtomicU32, Ordering};
 
 const EMPTY: u8 = 0;
 const WRITING: u8 = 1;
 const FULL: u8 = 2;
 const TAKING: u8 = 3;
+const LENDING: u8 = 4;
 
 /// One request waiting for the RT thread.
 pub struct Mailbox {
@@ -68,15 +74,25 @@ impl Mailbox {
     }
 }
 
-/// The trace buffer, preallocated once: written by the RT thread during a rollout, then handed
-/// to the I/O thread for publishing, then back.
+/// The trace buffer: written by the RT thread during a rollout, then handed to the I/O thread
+/// for publishing, then back. The samples go to the lent buffer when there is one
+/// ([`TraceSlot::lend`]), else to the slot's own, preallocated once.
 pub struct TraceSlot {
     state: AtomicU8,
-    data: UnsafeCell<(TraceHeader, Box<[TraceSample]>)>,
+    data: UnsafeCell<SlotData>,
 }
 
-// SAFETY: access to `data` is serialised by `state`.
+struct SlotData {
+    header: TraceHeader,
+    own: Box<[TraceSample]>,
+    lent: Option<(NonNull<TraceSample>, usize)>,
+}
+
+// SAFETY: access to `data` is serialised by `state`; the lent buffer is only touched by the
+// side owning the state, and its lender keeps it alive and untouched while it is lent.
 unsafe impl Sync for TraceSlot {}
+// SAFETY: as above; the pointer is only an address of memory the lender keeps valid.
+unsafe impl Send for TraceSlot {}
 
 /// A trace slot owned by the RT thread (writing) or the I/O thread (reading); dropping it
 /// without [`TraceGuard::publish`] gives it back as free.
@@ -88,11 +104,52 @@ pub struct TraceGuard<'a> {
 impl TraceSlot {
     /// A slot holding up to `capacity` samples (allocated here, before the loop).
     pub fn new(capacity: usize) -> Self {
-        let samples = vec![TraceSample::default(); capacity].into_boxed_slice();
+        let own = vec![TraceSample::default(); capacity].into_boxed_slice();
         Self {
             state: AtomicU8::new(EMPTY),
-            data: UnsafeCell::new((TraceHeader::default(), samples)),
+            data: UnsafeCell::new(SlotData {
+                header: TraceHeader::default(),
+                own,
+                lent: None,
+            }),
         }
+    }
+
+    /// I/O side: lends `buf` for the next rollout's samples; false (nothing lent) unless the
+    /// slot is free. The buffer stays lent until a trace written into it is read
+    /// ([`TraceGuard::detach_lent`]) or [`TraceSlot::reclaim`] returns it.
+    ///
+    /// # Safety
+    /// `buf` must stay valid, and untouched by anyone else, until then.
+    pub unsafe fn lend(&self, buf: &mut [TraceSample]) -> bool {
+        if self
+            .state
+            .compare_exchange(EMPTY, LENDING, Ordering::Acquire, Ordering::Relaxed)
+            .is_err()
+        {
+            return false;
+        }
+        // SAFETY: LENDING is ours alone.
+        let d = unsafe { &mut *self.data.get() };
+        d.lent = NonNull::new(buf.as_mut_ptr()).map(|p| (p, buf.len()));
+        self.state.store(EMPTY, Ordering::Release);
+        true
+    }
+
+    /// I/O side: takes back a lent buffer no rollout is writing into; false if the slot is
+    /// not free (a rollout runs or a trace waits).
+    pub fn reclaim(&self) -> bool {
+        if self
+            .state
+            .compare_exchange(EMPTY, LENDING, Ordering::Acquire, Ordering::Relaxed)
+            .is_err()
+        {
+            return false;
+        }
+        // SAFETY: LENDING is ours alone.
+        unsafe { (*self.data.get()).lent = None };
+        self.state.store(EMPTY, Ordering::Release);
+        true
     }
 
     /// RT side: the free slot, to write a rollout into.
@@ -129,11 +186,24 @@ impl TraceSlot {
 }
 
 impl TraceGuard<'_> {
-    /// The header and the whole buffer.
+    /// The header and the whole buffer (the lent one if there is one).
     pub fn data(&mut self) -> (&mut TraceHeader, &mut [TraceSample]) {
         // SAFETY: holding the guard means holding the state that owns the data.
         let d = unsafe { &mut *self.slot.data.get() };
-        (&mut d.0, &mut d.1)
+        let samples = match d.lent {
+            // SAFETY: the lender keeps the buffer valid and untouched while it is lent
+            // (`TraceSlot::lend`), and the guard's state makes it ours alone.
+            Some((p, len)) => unsafe { std::slice::from_raw_parts_mut(p.as_ptr(), len) },
+            None => &mut d.own,
+        };
+        (&mut d.header, samples)
+    }
+
+    /// I/O side, reading: the slot lets go of its lent buffer; true if the trace's samples
+    /// are in it (then they are the lender's to publish), false if they are in the slot's own.
+    pub fn detach_lent(&mut self) -> bool {
+        // SAFETY: holding the guard means holding the state that owns the data.
+        unsafe { (*self.slot.data.get()).lent.take().is_some() }
     }
 
     /// RT side: hands the written trace to the I/O thread.
@@ -190,5 +260,35 @@ mod tests {
         assert_eq!(r.data().0.sample_count, 3);
         drop(r);
         assert!(slot.begin_write().is_some());
+    }
+
+    /// A lent buffer receives the samples, is detached when the trace is read, and can only
+    /// be lent or reclaimed while the slot is free; without one the slot's own buffer is used.
+    #[test]
+    fn a_lent_buffer_receives_the_trace() {
+        let slot = TraceSlot::new(2);
+        let mut lent = vec![TraceSample::default(); 5];
+        // SAFETY: `lent` outlives every use below and is not touched while lent.
+        assert!(unsafe { slot.lend(&mut lent) });
+        let mut w = slot.begin_write().expect("free");
+        // SAFETY: as above (the slot is not free: nothing is lent)
+        assert!(!unsafe { slot.lend(&mut []) }, "not while a rollout writes");
+        assert!(!slot.reclaim());
+        let (_, samples) = w.data();
+        assert_eq!(samples.len(), 5, "the lent buffer");
+        samples[4].t_s = 0.004;
+        w.publish();
+        let mut r = slot.begin_read().expect("ready");
+        assert!(r.detach_lent());
+        assert!(!r.detach_lent(), "detached once");
+        drop(r);
+        assert_eq!(lent[4].t_s, 0.004);
+        let mut w = slot.begin_write().expect("free");
+        assert_eq!(w.data().1.len(), 2, "the own buffer again");
+        drop(w);
+        // SAFETY: as above
+        assert!(unsafe { slot.lend(&mut lent) });
+        assert!(slot.reclaim());
+        assert_eq!(slot.begin_write().expect("free").data().1.len(), 2);
     }
 }
