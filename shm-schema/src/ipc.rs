@@ -13,7 +13,8 @@ pub const REQUEST_QUEUE: usize = 64;
 pub const TRACE_QUEUE: usize = 2;
 /// Most clients (learners, operator tools) per robot. With the trace queue this sizes the
 /// trace segment, which is allocated once for the longest trace: about
-/// (MAX_CLIENTS · (TRACE_QUEUE + 1) + 1) · MAX_TRACE_SAMPLES · 168 B ≈ 33 MB.
+/// (MAX_CLIENTS · (TRACE_QUEUE + 1) + 2) · MAX_TRACE_SAMPLES · 168 B ≈ 35 MB (the daemon
+/// loans two: one lent to the rollout being written, one for a rejection meanwhile).
 pub const MAX_CLIENTS: usize = 4;
 
 /// An iceoryx2 call failed.

@@ -92,6 +92,9 @@ pub struct Status {
     /// decode, PDOs of unknown or unconfigured nodes, unexpected SDO answers, impossible
     /// statusword jumps), saturating.
     pub backend_untrusted: u32,
+    /// Traces copied out since start: the rollout ran before a shared-memory buffer was lent
+    /// to it (traces normally go out without a copy); 0 in steady operation.
+    pub traces_copied: u64,
     /// Loop statistics.
     pub stats: LoopStats,
 }
@@ -112,4 +115,4 @@ impl Status {
 }
 
 const _: () = assert!(core::mem::size_of::<LoopStats>() == 72);
-const _: () = assert!(core::mem::size_of::<Status>() == 56 + 72);
+const _: () = assert!(core::mem::size_of::<Status>() == 64 + 72);

@@ -151,13 +151,63 @@ fn a_short_trace_after_a_long_one_is_its_own() {
         assert_eq!(trace.header.sample_count as usize, trace.samples.len());
         trace.samples
     };
-    // more rollouts than the daemon's trace pool has samples, so that buffers are reused
+    // the pool's chunks are reused (the most recently freed first)
     let first = run(Task::VerticalJump);
     for _ in 0..6 {
         let hop = run(Task::Hop);
-        assert!(hop.len() > 2 * first.len(), "{} vs {}", hop.len(), first.len());
+        assert!(
+            hop.len() > 2 * first.len(),
+            "{} vs {}",
+            hop.len(),
+            first.len()
+        );
         let jump = run(Task::VerticalJump);
         assert_eq!(jump.len(), first.len());
         assert!(jump == first, "the jump's trace changed after a hop");
+    }
+}
+
+/// Two clients whose requests queue up in the daemon: every trace is its own rollout's, and
+/// none had to be copied (the next buffer is lent before a finished trace is given back).
+#[test]
+fn queued_requests_of_two_clients_are_written_into_shared_memory() {
+    let robot = unique_robot("two-clients");
+    let daemon = Daemon::start(&robot, "freerun");
+    let params = learner::policy_file::PolicyFile::initial(Task::VerticalJump).parameters;
+    let reference = daemon
+        .client()
+        .rollout(
+            RolloutRequest::new(Task::VerticalJump, 0, &params),
+            Duration::from_secs(30),
+        )
+        .expect("a trace")
+        .samples;
+    std::thread::scope(|s| {
+        for _ in 0..2 {
+            s.spawn(|| {
+                let mut client = daemon.client();
+                for _ in 0..15 {
+                    let trace = client
+                        .rollout(
+                            RolloutRequest::new(Task::VerticalJump, 0, &params),
+                            Duration::from_secs(30),
+                        )
+                        .expect("a trace");
+                    assert_eq!(trace.outcome, Outcome::Completed);
+                    assert!(trace.samples == reference, "another rollout's samples");
+                }
+            });
+        }
+    });
+    let mut client = daemon.client();
+    let start = std::time::Instant::now();
+    loop {
+        let status = client.status().expect("status").expect("a status");
+        if status.rollouts >= 31 {
+            assert_eq!(status.traces_copied, 0, "{status:?}");
+            break;
+        }
+        assert!(start.elapsed() < Duration::from_secs(5), "{status:?}");
+        std::thread::sleep(Duration::from_millis(20));
     }
 }

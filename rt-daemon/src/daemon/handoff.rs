@@ -206,6 +206,17 @@ impl TraceGuard<'_> {
         unsafe { (*self.slot.data.get()).lent.take().is_some() }
     }
 
+    /// I/O side, reading: lends `buf` for the next rollout before the slot is given back (so
+    /// that a request already waiting writes into it); as [`TraceSlot::lend`].
+    ///
+    /// # Safety
+    /// As [`TraceSlot::lend`].
+    pub unsafe fn lend(&mut self, buf: &mut [TraceSample]) {
+        // SAFETY: holding the guard means holding the state that owns the data.
+        let d = unsafe { &mut *self.slot.data.get() };
+        d.lent = NonNull::new(buf.as_mut_ptr()).map(|p| (p, buf.len()));
+    }
+
     /// RT side: hands the written trace to the I/O thread.
     pub fn publish(mut self) {
         self.release_to = FULL;
@@ -281,8 +292,15 @@ mod tests {
         let mut r = slot.begin_read().expect("ready");
         assert!(r.detach_lent());
         assert!(!r.detach_lent(), "detached once");
+        let mut next = vec![TraceSample::default(); 3];
+        // SAFETY: `next` outlives its use below and is not touched while lent.
+        unsafe { r.lend(&mut next) };
         drop(r);
         assert_eq!(lent[4].t_s, 0.004);
+        let mut w = slot.begin_write().expect("free");
+        assert_eq!(w.data().1.len(), 3, "lent while the trace was read");
+        drop(w);
+        assert!(slot.reclaim());
         let mut w = slot.begin_write().expect("free");
         assert_eq!(w.data().1.len(), 2, "the own buffer again");
         drop(w);

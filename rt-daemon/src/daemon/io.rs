@@ -1,11 +1,8 @@
 //! The I/O thread: owns every iceoryx2 port, validates what arrives, hands valid requests to
 //! the RT thread, publishes traces and status, feeds the systemd watchdog.
 //!
-//! Traces go out without a copy: before a request is handed over, the I/O thread loans a trace
-//! sample of [`MAX_TRACE_SAMPLES`] and lends its payload to the trace slot, so the RT thread
-//! writes the rollout straight into shared memory (plain stores into memory mapped and locked
-//! before the loop; no iceoryx2 call), and the I/O thread only sets the header and sends. If
-//! no sample can be loaned, the RT thread writes into its own buffer and the trace is copied.
+//! Traces go out without a copy ([`super::trace_lender`]): the RT thread writes each rollout
+//! into the payload of a loaned trace sample, and this thread sets the header and sends it.
 //!
 //! Only one daemon serves a robot: the request service admits one subscriber, so a second
 //! daemon for the same robot name fails to start with a message saying so. A failed publish is
@@ -14,11 +11,12 @@
 use super::handoff::CommandFlags;
 use super::rt::Shared;
 use super::sd_notify::SdNotify;
+use super::trace_lender::Lender;
 use iceoryx2::prelude::*;
 use shm_schema::ipc::{IpcError, Services, ipc_err};
 use shm_schema::{
     CommandKind, MAX_TRACE_SAMPLES, Mode, Outcome, RejectReason, Rejection, SCHEMA_VERSION, Status,
-    TraceHeader, TraceSample, ValidRequest,
+    TraceHeader, ValidRequest,
 };
 use std::collections::VecDeque;
 use std::sync::atomic::Ordering;
@@ -138,12 +136,9 @@ pub fn io_loop(
         detail: 0,
     };
 
-    // the loaned sample whose payload is lent to the trace slot (declared after the ports, so
-    // dropped before them; `_lend_guard`, declared after it, runs first and makes sure the RT
-    // thread no longer writes into it, however this function ends)
-    let mut lent = None;
-    let _lend_guard = LendGuard(shared);
-    let mut loan_failed = false;
+    // declared after the ports: dropped before them, and it takes its buffer back from the
+    // RT thread first
+    let mut lender = Lender::new(shared);
 
     ready();
     let mut first = true;
@@ -232,38 +227,9 @@ pub fn io_loop(
             }
         }
 
-        if lent.is_none() && shared.trace.is_free() && !shared.shutdown.load(Ordering::Acquire) {
-            match traces.loan_slice_uninit(MAX_TRACE_SAMPLES) {
-                Ok(mut sample) => {
-                    let payload = sample.payload_mut();
-                    // SAFETY: the payload is a slice of `TraceSample` (plain `f64`/`u32`, every
-                    // bit pattern valid) in a shared-memory segment the OS created zero-filled
-                    // and that only ever receives `TraceSample`s, so it is initialised memory;
-                    // iceoryx2 types it `MaybeUninit` only because it cannot know that.
-                    let buf = unsafe {
-                        std::slice::from_raw_parts_mut(
-                            payload.as_mut_ptr().cast::<TraceSample>(),
-                            payload.len(),
-                        )
-                    };
-                    // SAFETY: `sample` is kept in `lent` and not touched until the slot gives
-                    // the buffer back (`detach_lent` when its trace is read, or `reclaim`).
-                    if unsafe { shared.trace.lend(buf) } {
-                        lent = Some(sample);
-                        loan_failed = false;
-                        // a request already in the mailbox may have missed the free slot
-                        shared.wake_rt();
-                    }
-                }
-                Err(e) => {
-                    if !loan_failed {
-                        log(format_args!(
-                            "cannot loan a trace sample ({e:?}): traces are copied until one is free"
-                        ));
-                    }
-                    loan_failed = true;
-                }
-            }
+        if !shared.shutdown.load(Ordering::Acquire) && lender.lend_to_free_slot(&traces) {
+            // a request already in the mailbox may have missed the free slot
+            shared.wake_rt();
         }
 
         if let Some(next) = queue.front()
@@ -276,48 +242,19 @@ pub fn io_loop(
         }
 
         if let Some(mut guard) = shared.trace.begin_read() {
-            let in_lent = guard.detach_lent();
-            let (header, samples) = guard.data();
-            let n = (header.sample_count as usize).min(samples.len());
-            let h = *header;
-            let sent = match lent.take() {
-                Some(mut s) if in_lent => {
-                    let h = TraceHeader {
-                        sample_count: n.min(s.payload().len()) as u32,
-                        ..h
-                    };
-                    *s.user_header_mut() = h;
-                    // SAFETY: initialised memory (see where it is lent); the RT thread wrote the
-                    // first `sample_count` samples, the header says so.
-                    let s = unsafe { s.assume_init() };
-                    s.send().map(|_| ()).map_err(ipc_err("send a trace"))
-                }
-                other => {
-                    // written into the slot's own buffer: copied (a still-unused loan is kept)
-                    lent = other;
-                    traces
-                        .loan_slice_uninit(n)
-                        .map_err(ipc_err("loan a trace"))
-                        .and_then(|mut s| {
-                            *s.user_header_mut() = h;
-                            let s = s.write_from_slice(&samples[..n]);
-                            s.send().map(|_| ()).map_err(ipc_err("send a trace"))
-                        })
-                }
-            }
-            .and_then(|()| {
+            let sent = lender.send(&mut guard, &traces).and_then(|h| {
                 client_wake
                     .notify()
-                    .map(|_| ())
+                    .map(|_| h)
                     .map_err(ipc_err("notify the clients"))
             });
+            let request_id = guard.data().0.request_id;
             drop(guard);
             // the slot is free again: a waiting request can start
             shared.wake_rt();
             if let Err(e) = sent {
                 log(format_args!(
-                    "cannot publish the trace of request {}: {e}",
-                    h.request_id
+                    "cannot publish the trace of request {request_id}: {e}"
                 ));
             }
         }
@@ -348,6 +285,7 @@ pub fn io_loop(
                 current_request_id: shared.current_request.load(Ordering::Acquire),
                 backend_fault: shared.backend_fault.load(Ordering::Acquire),
                 backend_untrusted: shared.backend_untrusted.load(Ordering::Relaxed),
+                traces_copied: lender.copied(),
                 stats: shared.stats.summary(),
             };
             if let Err(e) = status.send_copy(st) {
@@ -373,34 +311,4 @@ pub fn io_loop(
         publish_rejection(r.request_id, r.task as u32, not_ready);
     }
     Ok(())
-}
-
-/// Takes the lent trace buffer back from the slot before the sample behind it is dropped: if a
-/// rollout still writes into it (the I/O thread is ending early, e.g. unwinding), the RT
-/// thread is stopped first (it leaves its loop within a cycle).
-struct LendGuard<'a>(&'a Shared);
-
-impl Drop for LendGuard<'_> {
-    fn drop(&mut self) {
-        let shared = self.0;
-        if shared.trace.reclaim() {
-            return;
-        }
-        shared.shutdown.store(true, Ordering::Release);
-        let deadline = Instant::now() + Duration::from_secs(2);
-        while !shared.rt_done.load(Ordering::Acquire) && Instant::now() < deadline {
-            shared.wake_rt();
-            std::thread::sleep(Duration::from_millis(1));
-        }
-        if !shared.rt_done.load(Ordering::Acquire) {
-            // the RT thread is stuck: ending now would pull the memory from under it
-            log(format_args!("the RT thread does not stop; aborting"));
-            std::process::abort();
-        }
-        // a trace nobody will publish now: the slot forgets the buffer it points into
-        if let Some(mut guard) = shared.trace.begin_read() {
-            guard.detach_lent();
-        }
-        shared.trace.reclaim();
-    }
 }

@@ -17,6 +17,7 @@ pub mod rt;
 pub mod rtsys;
 pub mod sd_notify;
 pub mod stats;
+pub mod trace_lender;
 
 use crate::alloc_count;
 use crate::backend::{Backend, SimBackend};

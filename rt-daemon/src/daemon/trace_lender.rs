@@ -1,0 +1,182 @@
+//! Zero-copy traces: the I/O thread loans iceoryx2 trace samples of [`MAX_TRACE_SAMPLES`] and
+//! lends their payloads to the trace slot, so the RT thread writes each rollout straight into
+//! the shared memory that is sent (plain stores; every iceoryx2 call stays in the I/O thread).
+//!
+//! A buffer is lent while the slot is free, and again while a finished trace is being read, so
+//! a request that already waits runs into shared memory too. Each chunk of the trace pool is
+//! written in full the first time it is lent: its pages are faulted in here rather than in the
+//! RT thread (when memory is not locked), and everything sent is initialised memory. A rollout
+//! that ran without a lent buffer (none could be loaned) is copied out, and counted.
+
+use super::handoff::{TraceGuard, TraceSlot};
+use super::rt::Shared;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::prelude::*;
+use iceoryx2::sample_mut_uninit::SampleMutUninit;
+use shm_schema::ipc::{IpcError, ipc_err};
+use shm_schema::{MAX_TRACE_SAMPLES, TraceHeader, TraceSample};
+use std::mem::MaybeUninit;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+/// The daemon's trace publisher.
+pub type TracePublisher = Publisher<ipc::Service, [TraceSample], TraceHeader>;
+type Loaned = SampleMutUninit<ipc::Service, [MaybeUninit<TraceSample>], TraceHeader>;
+
+/// The loaned sample lent to the trace slot, and the chunks already written once.
+///
+/// Dropping it takes the buffer back from the slot first; if a rollout still writes into it
+/// (the I/O thread is ending early, e.g. unwinding), the RT thread is stopped before the
+/// sample goes (it leaves its loop within a cycle).
+pub struct Lender<'a> {
+    shared: &'a Shared,
+    lent: Option<Loaned>,
+    prepared: Vec<usize>,
+    loan_failed: bool,
+    copied: u64,
+}
+
+impl<'a> Lender<'a> {
+    /// A lender for the trace slot of `shared`.
+    pub fn new(shared: &'a Shared) -> Self {
+        Self {
+            shared,
+            lent: None,
+            prepared: Vec::with_capacity(32),
+            loan_failed: false,
+            copied: 0,
+        }
+    }
+
+    /// Traces copied out since start (their rollout ran without a lent buffer).
+    pub fn copied(&self) -> u64 {
+        self.copied
+    }
+
+    /// Lends a buffer to the slot if it is free and none is lent; true if one was lent now.
+    pub fn lend_to_free_slot(&mut self, traces: &TracePublisher) -> bool {
+        let slot: &TraceSlot = &self.shared.trace;
+        if self.lent.is_some() || !slot.is_free() {
+            return false;
+        }
+        let Some(mut sample) = self.loan(traces) else {
+            return false;
+        };
+        // SAFETY: the sample is kept in `self.lent` and not touched until the slot gives the
+        // buffer back (`send`, or `reclaim` when this lender is dropped).
+        if unsafe { slot.lend(samples_of(&mut sample)) } {
+            self.lent = Some(sample);
+            true
+        } else {
+            false
+        }
+    }
+
+    /// Sends the trace `guard` holds — the lent sample itself if the rollout was written into
+    /// it, else a copy — then lends the next buffer before the slot is given back.
+    pub fn send(
+        &mut self,
+        guard: &mut TraceGuard<'_>,
+        traces: &TracePublisher,
+    ) -> Result<TraceHeader, IpcError> {
+        let (header, samples) = guard.data();
+        let n = (header.sample_count as usize).min(samples.len());
+        let h = TraceHeader {
+            sample_count: n as u32,
+            ..*header
+        };
+        let sent = if guard.detach_lent() {
+            let mut sample = self.lent.take().ok_or(IpcError {
+                what: "send a trace",
+                detail: "the slot held a buffer this lender did not lend".into(),
+            })?;
+            *sample.user_header_mut() = h;
+            // SAFETY: the payload was written in full when its chunk was first lent (`loan`)
+            // and since then only with `TraceSample`s; the first `n` are this rollout's.
+            let sample = unsafe { sample.assume_init() };
+            sample.send().map(|_| ()).map_err(ipc_err("send a trace"))
+        } else {
+            self.copied += 1;
+            let (_, samples) = guard.data();
+            traces
+                .loan_slice_uninit(n)
+                .map_err(ipc_err("loan a trace"))
+                .and_then(|s| {
+                    let mut s = s.write_from_slice(&samples[..n]);
+                    *s.user_header_mut() = h;
+                    s.send().map(|_| ()).map_err(ipc_err("send a trace"))
+                })
+        };
+        if self.lent.is_none()
+            && !self.shared.shutdown.load(Ordering::Acquire)
+            && let Some(mut sample) = self.loan(traces)
+        {
+            // SAFETY: as in `lend_to_free_slot`.
+            unsafe { guard.lend(samples_of(&mut sample)) };
+            self.lent = Some(sample);
+        }
+        sent.map(|()| h)
+    }
+
+    /// Loans a sample of [`MAX_TRACE_SAMPLES`]; its chunk is written in full the first time.
+    fn loan(&mut self, traces: &TracePublisher) -> Option<Loaned> {
+        match traces.loan_slice_uninit(MAX_TRACE_SAMPLES) {
+            Ok(mut sample) => {
+                let chunk = sample.payload().as_ptr() as usize;
+                if !self.prepared.contains(&chunk) {
+                    for s in sample.payload_mut() {
+                        s.write(TraceSample::default());
+                    }
+                    self.prepared.push(chunk);
+                }
+                self.loan_failed = false;
+                Some(sample)
+            }
+            Err(e) => {
+                if !self.loan_failed {
+                    eprintln!(
+                        "rt-daemon: cannot loan a trace sample to write rollouts into ({e:?}); \
+                         traces are copied until one can be loaned"
+                    );
+                }
+                self.loan_failed = true;
+                None
+            }
+        }
+    }
+}
+
+/// The payload of a loaned trace sample as samples.
+fn samples_of(sample: &mut Loaned) -> &mut [TraceSample] {
+    let payload = sample.payload_mut();
+    // SAFETY: `Lender::loan` hands out only samples whose chunk it has written in full once;
+    // since then the chunk only ever received `TraceSample`s (plain `f64`/`u32`, `repr(C)`).
+    unsafe {
+        std::slice::from_raw_parts_mut(payload.as_mut_ptr().cast::<TraceSample>(), payload.len())
+    }
+}
+
+impl Drop for Lender<'_> {
+    fn drop(&mut self) {
+        let shared = self.shared;
+        if self.lent.is_none() || shared.trace.reclaim() {
+            return;
+        }
+        shared.shutdown.store(true, Ordering::Release);
+        let deadline = Instant::now() + Duration::from_secs(2);
+        while !shared.rt_done.load(Ordering::Acquire) && Instant::now() < deadline {
+            shared.wake_rt();
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        if !shared.rt_done.load(Ordering::Acquire) {
+            // the RT thread is stuck: dropping the sample would pull the memory from under it
+            eprintln!("rt-daemon: the RT thread does not stop; aborting");
+            std::process::abort();
+        }
+        // a trace nobody will publish now: the slot forgets the buffer it points into
+        if let Some(mut guard) = shared.trace.begin_read() {
+            guard.detach_lent();
+        }
+        shared.trace.reclaim();
+    }
+}
