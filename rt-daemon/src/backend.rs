@@ -80,6 +80,11 @@ pub trait Backend {
     fn untrusted_input(&self) -> u32 {
         0
     }
+    /// Frames the backend lost since start: frames not sent because the transmit queue was
+    /// full, plus receive overruns (each counts once), saturating; CAN only.
+    fn frames_lost(&self) -> u32 {
+        0
+    }
 }
 
 /// The simulator's error.

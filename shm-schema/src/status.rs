@@ -92,6 +92,11 @@ pub struct Status {
     /// decode, PDOs of unknown or unconfigured nodes, unexpected SDO answers, impossible
     /// statusword jumps), saturating.
     pub backend_untrusted: u32,
+    /// Frames the backend lost since start (CAN: frames not sent because the adapter's
+    /// transmit queue was full, plus receive overruns, each counting once), saturating.
+    pub backend_frames_lost: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
     /// Traces copied out since start: the rollout ran before a shared-memory buffer was lent
     /// to it (traces normally go out without a copy); 0 in steady operation.
     pub traces_copied: u64,
@@ -115,4 +120,4 @@ impl Status {
 }
 
 const _: () = assert!(core::mem::size_of::<LoopStats>() == 72);
-const _: () = assert!(core::mem::size_of::<Status>() == 64 + 72);
+const _: () = assert!(core::mem::size_of::<Status>() == 72 + 72);

@@ -192,6 +192,14 @@ impl<B: CanBus> Backend for CanBackend<B> {
         self.master.fault().map_or(0, |f| f.code())
     }
 
+    fn frames_lost(&self) -> u32 {
+        let lost = self
+            .counters
+            .send_dropped
+            .saturating_add(self.counters.overruns);
+        u32::try_from(lost).unwrap_or(u32::MAX)
+    }
+
     fn untrusted_input(&self) -> u32 {
         let c = self.master.counters();
         let refused = u32::try_from(self.counters.refused_frames).unwrap_or(u32::MAX);
@@ -373,5 +381,30 @@ mod tests {
         }
         assert_eq!(b.fault_code(), 0);
         assert_eq!(b.master().state(), MasterState::Operational);
+    }
+
+    /// Frames the adapter lost (here: a receive overrun, 300 frames into a 256-frame queue)
+    /// are counted for the status, and are not a fault.
+    #[test]
+    fn lost_frames_are_counted_not_faults() {
+        let bus = Bus::new();
+        let mut b = CanBackend::new(
+            bus.endpoint(0).expect("endpoint"),
+            conv(),
+            MasterConfig::default(),
+        );
+        let mut nodes = Nodes::new();
+        for _ in 0..200 {
+            tick(&mut b, &mut nodes, &bus, &Command::SAFE).expect("no fault");
+        }
+        assert_eq!(b.frames_lost(), 0);
+        let mut encoder = bus.endpoint(3).expect("endpoint");
+        let beat = canopen::frame::Frame::new(0x703, &[0x05]).expect("a heartbeat");
+        for _ in 0..300 {
+            encoder.try_send(&beat).expect("sent");
+        }
+        b.read().expect("no fault");
+        assert_eq!(b.frames_lost(), 1, "one overrun");
+        assert_eq!(b.fault_code(), 0);
     }
 }

@@ -285,6 +285,8 @@ pub fn io_loop(
                 current_request_id: shared.current_request.load(Ordering::Acquire),
                 backend_fault: shared.backend_fault.load(Ordering::Acquire),
                 backend_untrusted: shared.backend_untrusted.load(Ordering::Relaxed),
+                backend_frames_lost: shared.backend_frames_lost.load(Ordering::Relaxed),
+                reserved: 0,
                 traces_copied: lender.copied(),
                 stats: shared.stats.summary(),
             };

@@ -64,6 +64,8 @@ pub struct Shared {
     pub backend_fault: AtomicU32,
     /// The backend's count of untrusted input ([`Backend::untrusted_input`]).
     pub backend_untrusted: AtomicU32,
+    /// The backend's count of lost frames ([`Backend::frames_lost`]).
+    pub backend_frames_lost: AtomicU32,
     /// Rollouts completed.
     pub rollouts: AtomicU64,
     /// The running request id (0: none).
@@ -94,6 +96,7 @@ impl Shared {
             faults: AtomicU32::new(0),
             backend_fault: AtomicU32::new(0),
             backend_untrusted: AtomicU32::new(0),
+            backend_frames_lost: AtomicU32::new(0),
             rollouts: AtomicU64::new(0),
             current_request: AtomicU64::new(0),
             shutdown: Arc::new(AtomicBool::new(false)),
@@ -263,6 +266,9 @@ pub fn rt_loop<B: Backend>(
         shared
             .backend_untrusted
             .store(exec.backend.untrusted_input(), Ordering::Relaxed);
+        shared
+            .backend_frames_lost
+            .store(exec.backend.frames_lost(), Ordering::Relaxed);
         shared
             .stats
             .record_cycle(rtsys::now_ns().saturating_sub(t0));
