@@ -216,10 +216,18 @@ impl DaemonClient {
     /// memory (no copy): for costs and metrics that need only a pass over the samples.
     pub fn rollout_with<R>(
         &mut self,
-        mut request: RolloutRequest,
+        request: RolloutRequest,
         timeout: Duration,
         f: impl FnOnce(&TraceHeader, Outcome, Option<Rejection>, &[TraceSample]) -> R,
     ) -> Result<R, ClientError> {
+        let id = self.send_request(request)?;
+        self.wait_trace_with(id, timeout, f)
+    }
+
+    /// Sends `request` with a fresh id and returns the id, without waiting: a client may have
+    /// up to [`shm_schema::ipc::TRACE_QUEUE`] requests outstanding (the daemon runs them in
+    /// order), then waits for their traces in that order with [`DaemonClient::wait_trace_with`].
+    pub fn send_request(&mut self, mut request: RolloutRequest) -> Result<u64, ClientError> {
         request.request_id = self.next_request_id();
         let id = request.request_id;
         self.requests
@@ -228,6 +236,18 @@ impl DaemonClient {
         self.wake_daemon
             .notify()
             .map_err(ipc_err("wake the daemon"))?;
+        Ok(id)
+    }
+
+    /// Waits up to `timeout` for the trace of request `id` and hands it to `f` in shared
+    /// memory; traces of other requests that come first (another client's, or an earlier one
+    /// of ours nobody waits for) are skipped.
+    pub fn wait_trace_with<R>(
+        &mut self,
+        id: u64,
+        timeout: Duration,
+        f: impl FnOnce(&TraceHeader, Outcome, Option<Rejection>, &[TraceSample]) -> R,
+    ) -> Result<R, ClientError> {
         let start = Instant::now();
         loop {
             while let Some(s) = self.traces.receive().map_err(ipc_err("receive a trace"))? {

@@ -9,7 +9,10 @@ use std::string::{String, ToString};
 
 /// The request service's subscriber queue (requests waiting for the daemon).
 pub const REQUEST_QUEUE: usize = 64;
-/// Traces a subscriber can hold before the oldest is dropped.
+/// Traces a subscriber can hold before the oldest is dropped. Every client of a robot
+/// receives every trace: a client that lets more than this many traces of other clients'
+/// requests arrive after its own before it reads loses its own (it then times out). One
+/// learner per robot does not meet this; several busy clients on a loaded host can.
 pub const TRACE_QUEUE: usize = 2;
 /// Most clients (learners, operator tools) per robot. With the trace queue this sizes the
 /// trace segment, which is allocated once for the longest trace: about

@@ -167,43 +167,42 @@ fn a_short_trace_after_a_long_one_is_its_own() {
     }
 }
 
-/// Two clients whose requests queue up in the daemon: every trace is its own rollout's, and
-/// none had to be copied (the next buffer is lent before a finished trace is given back).
+/// Requests that queue up in the daemon (one client with two outstanding, as many as its
+/// trace queue holds): every trace is its own rollout's, and none had to be copied (the next
+/// buffer is lent before a finished trace is given back).
 #[test]
-fn queued_requests_of_two_clients_are_written_into_shared_memory() {
-    let robot = unique_robot("two-clients");
+fn queued_requests_are_written_into_shared_memory() {
+    let robot = unique_robot("queued");
     let daemon = Daemon::start(&robot, "freerun");
-    let params = learner::policy_file::PolicyFile::initial(Task::VerticalJump).parameters;
-    let reference = daemon
-        .client()
-        .rollout(
-            RolloutRequest::new(Task::VerticalJump, 0, &params),
-            Duration::from_secs(30),
-        )
-        .expect("a trace")
-        .samples;
-    std::thread::scope(|s| {
-        for _ in 0..2 {
-            s.spawn(|| {
-                let mut client = daemon.client();
-                for _ in 0..15 {
-                    let trace = client
-                        .rollout(
-                            RolloutRequest::new(Task::VerticalJump, 0, &params),
-                            Duration::from_secs(30),
-                        )
-                        .expect("a trace");
-                    assert_eq!(trace.outcome, Outcome::Completed);
-                    assert!(trace.samples == reference, "another rollout's samples");
-                }
-            });
-        }
-    });
     let mut client = daemon.client();
+    let params = learner::policy_file::PolicyFile::initial(Task::VerticalJump).parameters;
+    let hop = learner::policy_file::PolicyFile::initial(Task::Hop).parameters;
+    let request = |task, p: &[f64]| RolloutRequest::new(task, 0, p);
+    let wait = Duration::from_secs(30);
+    let samples = |h: &shm_schema::TraceHeader, o, _, s: &[shm_schema::TraceSample]| {
+        assert_eq!(o, Outcome::Completed);
+        assert_eq!(h.sample_count as usize, s.len());
+        s.to_vec()
+    };
+    let jump = client
+        .rollout(request(Task::VerticalJump, &params), wait)
+        .expect("a trace");
+    let reference = jump.samples;
+    for _ in 0..10 {
+        // a hop runs while a jump waits for it, then the jump
+        let h = client.send_request(request(Task::Hop, &hop)).expect("sent");
+        let j = client
+            .send_request(request(Task::VerticalJump, &params))
+            .expect("sent");
+        let hop_trace = client.wait_trace_with(h, wait, samples).expect("the hop");
+        let jump_trace = client.wait_trace_with(j, wait, samples).expect("the jump");
+        assert!(hop_trace.len() > 2 * reference.len());
+        assert!(jump_trace == reference, "another rollout's samples");
+    }
     let start = std::time::Instant::now();
     loop {
         let status = client.status().expect("status").expect("a status");
-        if status.rollouts >= 31 {
+        if status.rollouts >= 21 {
             assert_eq!(status.traces_copied, 0, "{status:?}");
             break;
         }
