@@ -88,6 +88,12 @@ struct SlotData {
     lent: Option<(NonNull<TraceSample>, usize)>,
 }
 
+impl SlotData {
+    fn lend(&mut self, buf: &mut [TraceSample]) {
+        self.lent = NonNull::new(buf.as_mut_ptr()).map(|p| (p, buf.len()));
+    }
+}
+
 // SAFETY: access to `data` is serialised by `state`; the lent buffer is only touched by the
 // side owning the state, and its lender keeps it alive and untouched while it is lent.
 unsafe impl Sync for TraceSlot {}
@@ -122,23 +128,17 @@ impl TraceSlot {
     /// # Safety
     /// `buf` must stay valid, and untouched by anyone else, until then.
     pub unsafe fn lend(&self, buf: &mut [TraceSample]) -> bool {
-        if self
-            .state
-            .compare_exchange(EMPTY, LENDING, Ordering::Acquire, Ordering::Relaxed)
-            .is_err()
-        {
-            return false;
-        }
-        // SAFETY: LENDING is ours alone.
-        let d = unsafe { &mut *self.data.get() };
-        d.lent = NonNull::new(buf.as_mut_ptr()).map(|p| (p, buf.len()));
-        self.state.store(EMPTY, Ordering::Release);
-        true
+        self.while_free(|d| d.lend(buf))
     }
 
     /// I/O side: takes back a lent buffer no rollout is writing into; false if the slot is
     /// not free (a rollout runs or a trace waits).
     pub fn reclaim(&self) -> bool {
+        self.while_free(|d| d.lent = None)
+    }
+
+    /// Runs `f` on the data of the free slot, holding it meanwhile; false if it is not free.
+    fn while_free(&self, f: impl FnOnce(&mut SlotData)) -> bool {
         if self
             .state
             .compare_exchange(EMPTY, LENDING, Ordering::Acquire, Ordering::Relaxed)
@@ -147,7 +147,7 @@ impl TraceSlot {
             return false;
         }
         // SAFETY: LENDING is ours alone.
-        unsafe { (*self.data.get()).lent = None };
+        f(unsafe { &mut *self.data.get() });
         self.state.store(EMPTY, Ordering::Release);
         true
     }
@@ -213,8 +213,7 @@ impl TraceGuard<'_> {
     /// As [`TraceSlot::lend`].
     pub unsafe fn lend(&mut self, buf: &mut [TraceSample]) {
         // SAFETY: holding the guard means holding the state that owns the data.
-        let d = unsafe { &mut *self.slot.data.get() };
-        d.lent = NonNull::new(buf.as_mut_ptr()).map(|p| (p, buf.len()));
+        unsafe { (*self.slot.data.get()).lend(buf) };
     }
 
     /// RT side: hands the written trace to the I/O thread.
