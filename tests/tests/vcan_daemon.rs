@@ -69,7 +69,7 @@ impl Drop for Proc {
 /// `rt-daemon/tests/can_backend_with_emulator.rs`).
 fn guest_config(tpdo_timeout_cycles: u32) -> String {
     format!(
-        "[can]\ntpdo_timeout_cycles = {tpdo_timeout_cycles}\nheartbeat_timeout_ms = 1000\nboot_timeout_ms = 30000\n"
+        "[can]\ntpdo_timeout_cycles = {tpdo_timeout_cycles}\nheartbeat_timeout_ms = 1000\nboot_timeout_ms = 30000\nsdo_timeout_ms = 2000\n"
     )
 }
 

@@ -38,8 +38,11 @@ IFACE = os.environ.get("VCAN_IFACE", "vcan0")
 REPO = Path(__file__).resolve().parents[2]
 NODE_ID = 2
 SYNC = 0x080
+#: The guest's timeouts, not the robot's: under TCG the RT loop runs a few hundred cycles/s and
+#: the python LocalNode answers an SDO in anything up to seconds.
 GUEST_CONFIG = (
     "[can]\ntpdo_timeout_cycles = 5000\nheartbeat_timeout_ms = 5000\nboot_timeout_ms = 60000\n"
+    "sdo_timeout_ms = 5000\n"
 )
 #: What this socket receives (kernel filters: the emulator's TPDOs of nodes 1 and 3 and the
 #: other SDO channels are not ours to read, and under TCG every frame costs): NMT, SYNC and

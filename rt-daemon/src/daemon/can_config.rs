@@ -38,6 +38,8 @@ pub struct CanConfig {
     pub status_every: u8,
     /// Longest boot to operation enabled, ms.
     pub boot_timeout_ms: u32,
+    /// Longest wait for a node's answer to a configuration SDO, ms.
+    pub sdo_timeout_ms: u32,
     /// Motor encoder counts per motor revolution.
     pub motor_counts_per_rev: f64,
     /// Gear ratio (motor revolutions per joint revolution).
@@ -62,6 +64,7 @@ impl Default for CanConfig {
             tpdo_timeout_cycles: m.tpdo_timeout_cycles,
             status_every: m.status_every,
             boot_timeout_ms: m.boot_timeout_cycles,
+            sdo_timeout_ms: m.sdo_timeout_cycles,
             motor_counts_per_rev: p.motor_counts_per_rev,
             gear_ratio: p.gear_ratio,
             joint_counts_per_rev: p.joint_counts_per_rev,
@@ -95,7 +98,7 @@ impl CanConfig {
             tpdo_timeout_cycles: self.tpdo_timeout_cycles,
             status_every: self.status_every,
             boot_timeout_cycles: self.boot_timeout_ms,
-            ..MasterConfig::default()
+            sdo_timeout_cycles: self.sdo_timeout_ms,
         }
     }
 
@@ -128,10 +131,15 @@ impl CanConfig {
                 ),
             );
         }
-        if self.status_every == 0 || self.tpdo_timeout_cycles == 0 || self.boot_timeout_ms == 0 {
+        if self.status_every == 0
+            || self.tpdo_timeout_cycles == 0
+            || self.boot_timeout_ms == 0
+            || self.sdo_timeout_ms == 0
+        {
             return bad(
                 "can",
-                "status_every, tpdo_timeout_cycles and boot_timeout_ms must be positive".into(),
+                "status_every, tpdo_timeout_cycles, boot_timeout_ms and sdo_timeout_ms must be positive"
+                    .into(),
             );
         }
         let mut pdos = heapless::Vec::<_, 9>::new();
@@ -194,5 +202,10 @@ mod tests {
         assert_eq!(c.iface, "can1");
         assert_eq!(c.velocity_unit, VelocityUnitConfig::Rpm);
         assert!(toml::from_str::<CanConfig>("bogus = 1").is_err());
+        // the SDO timeout reaches the master; zero is refused
+        let c: CanConfig = toml::from_str("sdo_timeout_ms = 750\n").expect("valid");
+        assert_eq!(c.master().sdo_timeout_cycles, 750);
+        let zero: CanConfig = toml::from_str("sdo_timeout_ms = 0\n").expect("parses");
+        assert!(zero.validate("test").is_err());
     }
 }
