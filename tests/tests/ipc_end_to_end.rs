@@ -60,21 +60,30 @@ fn learner_eval_serves_all_three_tasks() {
     }
 }
 
+/// One rollout of `task`'s initial policy, completed, with as many samples as its header says.
+fn initial_rollout(
+    client: &mut learner::client::DaemonClient,
+    task: Task,
+) -> learner::client::Trace {
+    let params = learner::policy_file::PolicyFile::initial(task).parameters;
+    let trace = client
+        .rollout(
+            RolloutRequest::new(task, 0, &params),
+            Duration::from_secs(30),
+        )
+        .expect("a trace");
+    assert_eq!(trace.outcome, Outcome::Completed, "{task:?}");
+    assert_eq!(trace.header.sample_count as usize, trace.samples.len());
+    trace
+}
+
 #[test]
 fn traces_arrive_complete() {
     let robot = unique_robot("trace");
     let daemon = Daemon::start(&robot, "freerun");
     let mut client = daemon.client();
     for task in [Task::VerticalJump, Task::LongJump, Task::Hop] {
-        let params = learner::policy_file::PolicyFile::initial(task).parameters;
-        let trace = client
-            .rollout(
-                RolloutRequest::new(task, 0, &params),
-                Duration::from_secs(30),
-            )
-            .expect("a trace");
-        assert_eq!(trace.outcome, Outcome::Completed, "{task:?}");
-        assert_eq!(trace.header.sample_count as usize, trace.samples.len());
+        let trace = initial_rollout(&mut client, task);
         assert!(
             trace.samples.len() > 500,
             "{task:?}: only {} samples",
@@ -139,18 +148,7 @@ fn a_short_trace_after_a_long_one_is_its_own() {
     let robot = unique_robot("zero-copy");
     let daemon = Daemon::start(&robot, "freerun");
     let mut client = daemon.client();
-    let mut run = |task: Task| {
-        let params = learner::policy_file::PolicyFile::initial(task).parameters;
-        let trace = client
-            .rollout(
-                RolloutRequest::new(task, 0, &params),
-                Duration::from_secs(30),
-            )
-            .expect("a trace");
-        assert_eq!(trace.outcome, Outcome::Completed, "{task:?}");
-        assert_eq!(trace.header.sample_count as usize, trace.samples.len());
-        trace.samples
-    };
+    let mut run = |task: Task| initial_rollout(&mut client, task).samples;
     // the pool's chunks are reused (the most recently freed first)
     let first = run(Task::VerticalJump);
     for _ in 0..6 {
@@ -184,10 +182,7 @@ fn queued_requests_are_written_into_shared_memory() {
         assert_eq!(h.sample_count as usize, s.len());
         s.to_vec()
     };
-    let jump = client
-        .rollout(request(Task::VerticalJump, &params), wait)
-        .expect("a trace");
-    let reference = jump.samples;
+    let reference = initial_rollout(&mut client, Task::VerticalJump).samples;
     for _ in 0..10 {
         // a hop runs while a jump waits for it, then the jump
         let h = client.send_request(request(Task::Hop, &hop)).expect("sent");

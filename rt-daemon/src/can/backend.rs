@@ -283,6 +283,26 @@ mod tests {
         }
     }
 
+    /// The backend on endpoint 0 with the robot's defaults.
+    fn backend(bus: &Bus) -> CanBackend<canopen::memory_bus::Endpoint<'_, 4, 256>> {
+        CanBackend::new(
+            bus.endpoint(0).expect("endpoint"),
+            conv(),
+            MasterConfig::default(),
+        )
+    }
+
+    /// 200 cycles: the nodes booted, configured and in operation enabled, no fault.
+    fn boot<'b>(
+        b: &mut CanBackend<canopen::memory_bus::Endpoint<'b, 4, 256>>,
+        nodes: &mut Nodes,
+        bus: &'b Bus,
+    ) {
+        for _ in 0..200 {
+            tick(b, nodes, bus, &Command::SAFE).expect("no fault");
+        }
+    }
+
     /// One RT tick of the backend then one cycle of the nodes.
     fn tick<'b>(
         b: &mut CanBackend<canopen::memory_bus::Endpoint<'b, 4, 256>>,
@@ -302,20 +322,14 @@ mod tests {
     #[test]
     fn boots_reads_sensors_and_commands_the_motors() {
         let bus = Bus::new();
-        let mut b = CanBackend::new(
-            bus.endpoint(0).expect("endpoint"),
-            conv(),
-            MasterConfig::default(),
-        );
+        let mut b = backend(&bus);
         let mut nodes = Nodes::new();
         let pose = StartPose::Standing {
             height_m: 0.4,
             leg_angle_rad: 0.0,
         };
         assert_eq!(b.prepare(&pose, 0.0), Err(CanBackendError::NotOperational));
-        for _ in 0..200 {
-            tick(&mut b, &mut nodes, &bus, &Command::SAFE).expect("no fault");
-        }
+        boot(&mut b, &mut nodes, &bus);
         assert_eq!(b.prepare(&pose, 0.0), Ok(()));
         let s = tick(&mut b, &mut nodes, &bus, &Command::SAFE).expect("sensors");
         assert!(
@@ -340,15 +354,9 @@ mod tests {
     #[test]
     fn a_fault_is_reported_once_held_and_cleared_by_reset() {
         let bus = Bus::new();
-        let mut b = CanBackend::new(
-            bus.endpoint(0).expect("endpoint"),
-            conv(),
-            MasterConfig::default(),
-        );
+        let mut b = backend(&bus);
         let mut nodes = Nodes::new();
-        for _ in 0..200 {
-            tick(&mut b, &mut nodes, &bus, &Command::SAFE).expect("no fault");
-        }
+        boot(&mut b, &mut nodes, &bus);
         let now = nodes.now_us;
         nodes.drives[1]
             .inject(InjectedFault::Emcy { error_code: 0x4310 }, now)
@@ -388,15 +396,9 @@ mod tests {
     #[test]
     fn lost_frames_are_counted_not_faults() {
         let bus = Bus::new();
-        let mut b = CanBackend::new(
-            bus.endpoint(0).expect("endpoint"),
-            conv(),
-            MasterConfig::default(),
-        );
+        let mut b = backend(&bus);
         let mut nodes = Nodes::new();
-        for _ in 0..200 {
-            tick(&mut b, &mut nodes, &bus, &Command::SAFE).expect("no fault");
-        }
+        boot(&mut b, &mut nodes, &bus);
         assert_eq!(b.frames_lost(), 0);
         let mut encoder = bus.endpoint(3).expect("endpoint");
         let beat = canopen::frame::Frame::new(0x703, &[0x05]).expect("a heartbeat");
