@@ -358,6 +358,10 @@ def cmd_summary(out_dir):
         extra = f" ({why})" if why else ""
         print(f"{status:6} {r['kind']:6} {r['name']}: {p} passed, {f} failed, "
               f"{r['seconds']:.1f} s{extra}")
+        # what a test measured (a line of its own output starting with `report `)
+        for line in text.splitlines():
+            if line.startswith("report "):
+                print(f"       {line}")
     if (out / "plan.json").exists():
         planned = json.loads((out / "plan.json").read_text())["tests"]
         for t in planned[len(results):]:

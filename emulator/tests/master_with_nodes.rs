@@ -41,6 +41,8 @@ struct Rig {
     encoder: EncoderNode,
     motor_rad: [f64; 2],
     now_us: u64,
+    /// The bus loses the master's next this many SDO requests to this node.
+    lose_sdo_requests: Option<(NodeId, u32)>,
 }
 
 fn conv() -> Conversions {
@@ -63,6 +65,7 @@ impl Rig {
             }),
             motor_rad: [0.0; 2],
             now_us: 0,
+            lose_sdo_requests: None,
         }
     }
 
@@ -92,8 +95,17 @@ impl Rig {
         while let Some(f) = m.try_recv().expect("no overrun") {
             self.master.receive(&f);
         }
-        self.master
-            .cycle(&mut |f: Frame| m.try_send(&f).expect("room on the bus"));
+        let lose = &mut self.lose_sdo_requests;
+        self.master.cycle(&mut |f: Frame| {
+            if let Some((node, n)) = lose
+                && *n > 0
+                && f.id == 0x600 + u16::from(node.get())
+            {
+                *n -= 1;
+                return;
+            }
+            m.try_send(&f).expect("room on the bus");
+        });
         common::nodes_turn(
             bus,
             &mut self.drives,
@@ -490,6 +502,39 @@ fn a_node_that_never_boots_is_a_boot_timeout_in_the_cycle_the_boot_time_ends() {
     let (f, k) = rig.until_fault(&bus, timeout + 10);
     assert_eq!(f, MasterFault::BootTimeout(BASE_ENCODER));
     assert_eq!(k, 1 + timeout + 1, "{f} in cycle {k}");
+}
+
+/// A configuration SDO lost on the bus is sent again after the SDO timeout: the boot ends
+/// exactly that later (the knee configures last, so the NMT start waits for it), with no fault.
+#[test]
+fn a_lost_configuration_sdo_is_sent_again() {
+    let bus = Bus::new();
+    let mut rig = Rig::new();
+    let normal = operational_cycle(&rig.master, &rig.config, FROM_SWITCH_ON_DISABLED);
+    rig.lose_sdo_requests = Some((KNEE, 1));
+    let cycles = rig.boot(&bus);
+    let timeout = usize::try_from(rig.config.sdo_timeout_cycles).expect("fits");
+    // sent in cycle 2, no answer; cycle 2 + timeout + 1 is the first past the timeout
+    assert_eq!(cycles, normal + timeout + 1, "booted in {cycles} cycles");
+    assert_eq!(rig.master.counters().sdo_retries, 1);
+}
+
+/// A node that answers no SDO: each request is sent 1 + `sdo_retries` times, then it is an SDO
+/// timeout, in the cycle the last try's timeout ends.
+#[test]
+fn an_sdo_never_answered_is_a_timeout_after_the_retries() {
+    let bus = Bus::new();
+    let mut rig = Rig::new();
+    rig.lose_sdo_requests = Some((KNEE, u32::MAX));
+    let timeout = usize::try_from(rig.config.sdo_timeout_cycles).expect("fits");
+    let tries = 1 + usize::from(rig.config.sdo_retries);
+    let (f, k) = rig.until_fault(&bus, 2 + tries * (timeout + 1) + 10);
+    assert_eq!(f, MasterFault::SdoTimeout(KNEE));
+    assert_eq!(k, 2 + tries * (timeout + 1), "{f} in cycle {k}");
+    assert_eq!(
+        rig.master.counters().sdo_retries,
+        u32::from(rig.config.sdo_retries)
+    );
 }
 
 #[test]

@@ -118,6 +118,8 @@ pub struct Counters {
     pub emcy: u32,
     /// Cycles in which a node's cyclic TPDO did not arrive.
     pub tpdo_missed: u32,
+    /// Configuration SDOs sent again after no answer came ([`super::MasterConfig::sdo_retries`]).
+    pub sdo_retries: u32,
     /// SYNC cycles run.
     pub cycles: u64,
 }

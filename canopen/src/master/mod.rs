@@ -63,6 +63,10 @@ pub struct MasterConfig {
     pub tpdo_timeout_cycles: u32,
     /// Longest wait for one SDO response, cycles.
     pub sdo_timeout_cycles: u32,
+    /// An unanswered configuration SDO is sent again this many times before it is a
+    /// [`MasterFault::SdoTimeout`]: a request or its answer lost on the bus (CiA 301 leaves
+    /// retries to the client; the configuration writes are idempotent, so a repeat is safe).
+    pub sdo_retries: u8,
     /// Longest boot, from the NMT reset to every drive in operation enabled (or where
     /// [`Master::request_drives`] wants it), cycles; the same bound applies to the walk after
     /// each new request. A drive that does not get there is [`MasterFault::BootTimeout`].
@@ -93,7 +97,9 @@ pub const DEFAULT_MASTER_NODE: NodeId = match NodeId::new(NodeId::MAX) {
 
 impl Default for MasterConfig {
     /// Heartbeats every 100 ms, lost after 250 ms; a TPDO may miss 2 cycles (the fault is
-    /// raised in the third); SDO answers within 100 ms; boot within 5 s; statusword every 10th
+    /// raised in the third); SDO answers within 100 ms, a request sent at most 4 times (on a
+    /// bus losing 5 % of its frames an exchange fails 1 time in 10, all four 1 in 10⁴);
+    /// boot within 5 s; statusword every 10th
     /// SYNC (the bus budget of can.md).
     ///
     /// The master's heartbeat: node 127 every 10 ms, the drives' consumer time 50 ms. A drive
@@ -109,6 +115,7 @@ impl Default for MasterConfig {
             heartbeat_timeout_cycles: 250,
             tpdo_timeout_cycles: 2,
             sdo_timeout_cycles: 100,
+            sdo_retries: 3,
             boot_timeout_cycles: 5000,
             status_every: 10,
             master_node: DEFAULT_MASTER_NODE,
@@ -387,6 +394,7 @@ impl Master {
                             // it reset its communication objects: configure it from the start
                             n.next_write = 0;
                             n.outstanding = None;
+                            n.sdo_retries = 0;
                         }
                         _ => self.raise(MasterFault::NodeRebooted(node)),
                     }
@@ -403,6 +411,7 @@ impl Master {
                 };
                 match sdo::check_response(&request, &response) {
                     Ok(_) => {
+                        n.sdo_retries = 0;
                         n.next_write += 1;
                         if n.next_write >= n.writes.len() {
                             n.phase = Phase::Configured;
@@ -528,7 +537,14 @@ impl Master {
             if let Some((_, at)) = n.outstanding
                 && now.saturating_sub(at) > u64::from(c.sdo_timeout_cycles)
             {
-                found = found.or(Some(MasterFault::SdoTimeout(n.node)));
+                if n.sdo_retries < c.sdo_retries {
+                    // lost on the way there or back: the transmit below sends it again
+                    n.outstanding = None;
+                    n.sdo_retries += 1;
+                    bump(&mut self.counters.sdo_retries);
+                } else {
+                    found = found.or(Some(MasterFault::SdoTimeout(n.node)));
+                }
             }
         }
         // a boot (or a walk after a request) that takes too long: the node furthest behind is

@@ -49,6 +49,8 @@ pub struct NodeSession {
     pub next_write: usize,
     /// The SDO in flight and the cycle it was sent in.
     pub outstanding: Option<(SdoRequest, u64)>,
+    /// How often the SDO in flight has been sent again (0: its first try).
+    pub sdo_retries: u8,
     /// The drive's CiA 402 state, from its statuswords.
     pub tracker: StateTracker,
     /// The last controlword sent.
@@ -131,6 +133,7 @@ impl NodeSession {
             writes,
             next_write: 0,
             outstanding: None,
+            sdo_retries: 0,
             tracker: StateTracker::new(),
             controlword: None,
             fault_reset: false,

@@ -42,6 +42,9 @@ pub struct CanConfig {
     pub boot_timeout_ms: u32,
     /// Longest wait for a node's answer to a configuration SDO, ms.
     pub sdo_timeout_ms: u32,
+    /// An unanswered configuration SDO is sent again this many times before it is a fault
+    /// (a frame lost on the bus).
+    pub sdo_retries: u8,
     /// The master's own node id (1–127, not a node of the bus): its heartbeat is 0x700 + id.
     pub master_node: u8,
     /// The master's heartbeat period, ms (positive: the drives stop by it when the daemon is
@@ -78,6 +81,7 @@ impl Default for CanConfig {
             status_every: m.status_every,
             boot_timeout_ms: m.boot_timeout_cycles,
             sdo_timeout_ms: m.sdo_timeout_cycles,
+            sdo_retries: m.sdo_retries,
             master_node: m.master_node.get(),
             master_heartbeat_ms: m.master_heartbeat_cycles,
             drive_consumer_ms: m.drive_consumer_ms,
@@ -122,6 +126,7 @@ impl CanConfig {
             status_every: self.status_every,
             boot_timeout_cycles: self.boot_timeout_ms,
             sdo_timeout_cycles: self.sdo_timeout_ms,
+            sdo_retries: self.sdo_retries,
         }
     }
 
