@@ -9,7 +9,7 @@
 
 use learner::client::DaemonClient;
 use learner::policy_file::PolicyFile;
-use learner::pool::connect;
+use learner::pool::{IfNoDaemon, connect};
 use learner::tasks;
 use learner::trace_file::{TraceFormat, TraceInfo, trace_mcap, write_trace};
 use shm_schema::{RolloutRequest, Task};
@@ -41,7 +41,7 @@ fn main() -> anyhow::Result<()> {
     let robot = arg(&args, "--robot")
         .map(String::from)
         .unwrap_or_else(|| format!("tracecost{}", std::process::id()));
-    let (mut client, _daemon): (DaemonClient, _) = connect(&robot, None)?;
+    let (mut client, _daemon): (DaemonClient, _) = connect(&robot, &IfNoDaemon::Simulate(None))?;
     let dir = tempfile::tempdir()?;
     for task in [Task::VerticalJump, Task::Hop] {
         let t = tasks::for_task(task);

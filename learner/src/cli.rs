@@ -23,12 +23,28 @@ pub struct Robots {
     /// Robot (daemon) names, comma-separated: rollouts are spread over them in parallel.
     #[arg(long, default_value = "leg0", value_delimiter = ',')]
     pub robot: Vec<String>,
-    /// Model for the daemons this command starts itself (where none answers).
+    /// Where no daemon answers for a robot, start a simulated one for this command (without
+    /// it, a robot that does not answer is an error: a real robot, or one reached through a
+    /// link, is never replaced by a simulator).
+    #[arg(long)]
+    pub sim: bool,
+    /// Model for the simulated daemons this command starts (implies --sim).
     #[arg(long)]
     pub model: Option<PathBuf>,
     /// Longest wait for one trace, s.
     #[arg(long, default_value_t = 60.0)]
     pub timeout_s: f64,
+}
+
+impl Robots {
+    /// What to do where no daemon answers (`--sim`, `--model`).
+    pub fn if_no_daemon(&self) -> crate::pool::IfNoDaemon {
+        if self.sim || self.model.is_some() {
+            crate::pool::IfNoDaemon::Simulate(self.model.clone())
+        } else {
+            crate::pool::IfNoDaemon::Fail
+        }
+    }
 }
 
 /// The settings of a learning run.

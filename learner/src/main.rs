@@ -64,7 +64,7 @@ fn timeout(r: &Robots) -> anyhow::Result<Duration> {
 }
 
 fn pool(r: &Robots) -> anyhow::Result<RolloutPool> {
-    Ok(RolloutPool::new(&r.robot, r.model.as_deref(), timeout(r)?)?)
+    Ok(RolloutPool::new(&r.robot, &r.if_no_daemon(), timeout(r)?)?)
 }
 
 /// The session settings of `learn` for `task`.
@@ -369,7 +369,7 @@ fn eval(
     };
     let wait = timeout(&robots)?;
     let robot = robots.robot.first().context("--robot: no name given")?;
-    let (mut client, _daemon) = connect(robot, robots.model.as_deref())?;
+    let (mut client, _daemon) = connect(robot, &robots.if_no_daemon())?;
     let t: Box<dyn LearningTask> = match task {
         Task::LongJump => Box::new(LongJumpTask::new(target, None)),
         _ => tasks::for_task(task),

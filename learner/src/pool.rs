@@ -9,7 +9,7 @@ use crate::metrics::MetricsError;
 use crate::spawn::{SpawnError, SpawnedDaemon};
 use crate::tasks::{Evaluation, LearningTask};
 use shm_schema::{Outcome, RolloutRequest, TraceSample};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
@@ -25,6 +25,16 @@ pub enum PoolError {
         robot: String,
         /// What went wrong.
         source: ClientError,
+    },
+    /// No daemon answers and the command was not asked to simulate one.
+    #[error(
+        "no daemon answers for robot `{robot}` (no status within {waited:?}): start its daemon (`rt-daemon run --robot {robot}`, on the robot PC its service), check the link to the robot PC if it is remote (`scripts/scarleth-link`, deploy/README.md), or add --sim to run this command on a simulated daemon"
+    )]
+    NoDaemon {
+        /// The robot.
+        robot: String,
+        /// How long the command waited.
+        waited: Duration,
     },
     /// A daemon could not be started.
     #[error("robot `{robot}`: {source}")]
@@ -70,18 +80,48 @@ pub enum PoolError {
     WorkerGone,
 }
 
-/// Connects to the robot's daemon, starting a simulated one (with `model`) if none answers
-/// within 0.4 s.
+/// What a command does where no daemon answers for a robot.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum IfNoDaemon {
+    /// Say so and stop: a robot (on this PC or reached through a link) is never replaced by a
+    /// simulator the user did not ask for.
+    Fail,
+    /// Start a simulated daemon for the command, with this model (`None`: the daemon's
+    /// default, `models/default.toml`).
+    Simulate(Option<PathBuf>),
+}
+
+/// How long a command waits for a daemon's status before it starts a simulated one.
+const SIM_WAIT: Duration = Duration::from_millis(400);
+/// How long it waits for a robot's daemon: a status comes every 100 ms from a daemon on this
+/// PC, later through a link tunnel just started (it discovers the services first).
+pub const ROBOT_WAIT: Duration = Duration::from_secs(3);
+
+/// Connects to the robot's daemon; where none answers, starts a simulated one if `if_none`
+/// says so, or fails with [`PoolError::NoDaemon`].
 pub fn connect(
     robot: &str,
-    model: Option<&Path>,
+    if_none: &IfNoDaemon,
 ) -> Result<(DaemonClient, Option<SpawnedDaemon>), PoolError> {
     let client_err = |source| PoolError::Client {
         robot: robot.into(),
         source,
     };
     let mut client = DaemonClient::connect(robot).map_err(client_err)?;
-    if client.wait_for_daemon(Duration::from_millis(400)).is_ok() {
+    let model = match if_none {
+        IfNoDaemon::Fail => {
+            return match client.wait_for_daemon(ROBOT_WAIT) {
+                Ok(_) => Ok((client, None)),
+                Err(ClientError::NoDaemon { waited, .. }) => Err(PoolError::NoDaemon {
+                    robot: robot.into(),
+                    waited,
+                }),
+                Err(e) => Err(client_err(e)),
+            };
+        }
+        IfNoDaemon::Simulate(model) => model.as_deref(),
+    };
+    if client.wait_for_daemon(SIM_WAIT).is_ok() {
         if model.is_some() {
             eprintln!(
                 "learner: a daemon already serves `{robot}`; --model applies only to a daemon this command starts"
@@ -203,11 +243,10 @@ fn run_one(
 }
 
 impl RolloutPool {
-    /// Connects to every robot in `robots` (starting simulated daemons with `model` where none
-    /// answers), in parallel.
+    /// Connects to every robot in `robots` in parallel (where none answers, as `if_none` says).
     pub fn new(
         robots: &[String],
-        model: Option<&Path>,
+        if_none: &IfNoDaemon,
         timeout: Duration,
     ) -> Result<Self, PoolError> {
         if robots.is_empty() {
@@ -223,13 +262,13 @@ impl RolloutPool {
         let (ready_tx, ready_rx) = channel::<Result<(), PoolError>>();
         let mut workers = Vec::with_capacity(robots.len());
         for robot in robots {
-            let (robot, model): (String, Option<PathBuf>) = (robot.clone(), model.map(Into::into));
+            let (robot, if_none) = (robot.clone(), if_none.clone());
             let rx = Arc::clone(&jobs_rx);
             let ready = ready_tx.clone();
             workers.push(std::thread::spawn(move || {
                 // the daemon (if started here) lives as long as this thread: it gets SIGTERM
                 // when the thread that spawned it ends (PR_SET_PDEATHSIG)
-                let (mut client, _daemon) = match connect(&robot, model.as_deref()) {
+                let (mut client, _daemon) = match connect(&robot, &if_none) {
                     Ok(c) => {
                         let _ = ready.send(Ok(()));
                         c

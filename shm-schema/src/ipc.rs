@@ -187,8 +187,9 @@ impl Services {
             node.service_builder(&name(robot, Service::RolloutRequest)?)
                 .publish_subscribe::<RolloutRequest>()
                 .max_publishers(MAX_CLIENTS)
-                // one daemon per robot: a second one cannot subscribe
-                .max_subscribers(1)
+                // the daemon and a link tunnel (which subscribes to every service it bridges);
+                // one daemon per robot is guarded by the operator service's one subscriber
+                .max_subscribers(2)
                 .subscriber_max_buffer_size(REQUEST_QUEUE)
                 .history_size(0),
             create,
@@ -284,6 +285,8 @@ fn operator_service(
         node.service_builder(&name(robot, Service::Operator)?)
             .publish_subscribe::<Command>()
             .max_publishers(MAX_OPERATORS)
+            // the daemon alone: a second daemon for the robot cannot subscribe (the daemon's
+            // single-instance guard), and no link tunnel can bridge it while the daemon runs
             .max_subscribers(1)
             .subscriber_max_buffer_size(COMMAND_QUEUE)
             .history_size(0),

@@ -59,7 +59,7 @@ fn a_daemon_killed_with_sigkill_restarts_and_serves() {
         .expect("a trace");
     assert_eq!(t.outcome, Outcome::Completed);
     first.kill();
-    // twice: the request service admits one daemon, so without the stale resources of the
+    // twice: the operator service admits one daemon, so without the stale resources of the
     // killed one cleaned, the next could not subscribe
     for _ in 0..2 {
         let mut next = Daemon::start(&robot, "freerun");

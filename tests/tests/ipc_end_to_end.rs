@@ -40,7 +40,8 @@ fn learner_eval_serves_all_three_tasks() {
             ][..],
         ),
     ] {
-        let (ok, stdout, stderr) = learner(&["eval", "--task", task, "--robot", &robot, "--json"]);
+        let (ok, stdout, stderr) =
+            learner(&["eval", "--sim", "--task", task, "--robot", &robot, "--json"]);
         assert!(ok, "learner eval --task {task} failed: {stderr}");
         let v: serde_json::Value =
             serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("{task}: {e}: {stdout}"));
@@ -121,6 +122,7 @@ fn learner_starts_a_simulated_daemon_when_none_answers_and_stops_it() {
     let robot = unique_robot("auto");
     let (ok, stdout, stderr) = learner(&[
         "eval",
+        "--sim",
         "--task",
         "vertical-jump",
         "--robot",
@@ -137,6 +139,38 @@ fn learner_starts_a_simulated_daemon_when_none_answers_and_stops_it() {
     assert!(
         client.wait_for_daemon(Duration::from_millis(500)).is_err(),
         "the learner left its daemon running"
+    );
+}
+
+/// Without `--sim` a robot that does not answer is an error, and nothing is started in its
+/// place: no daemon's node appears for the robot while the learner waits, and none is left.
+#[test]
+fn without_sim_a_robot_that_does_not_answer_is_an_error_and_nothing_is_started() {
+    let robot = unique_robot("nosim");
+    let learner_run = std::thread::spawn({
+        let robot = robot.clone();
+        move || {
+            learner(&[
+                "eval",
+                "--task",
+                "vertical-jump",
+                "--robot",
+                &robot,
+                "--json",
+            ])
+        }
+    });
+    let mut seen_daemon = false;
+    while !learner_run.is_finished() {
+        seen_daemon |= shm_schema::ipc::daemon_alive(&robot) == Some(true);
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let (ok, stdout, stderr) = learner_run.join().expect("the learner ran");
+    assert!(!ok, "the learner succeeded without a daemon: {stdout}");
+    assert!(!seen_daemon, "a daemon was started for {robot}");
+    assert!(
+        stderr.contains("no daemon answers for robot") && stderr.contains("--sim"),
+        "{stderr}"
     );
 }
 

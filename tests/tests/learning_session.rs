@@ -7,7 +7,7 @@ use tests::{Csv, learner, unique_robot};
 
 /// Runs `learner vertical-jump ARGS --robot R --out OUT --json`; returns the summary.
 fn session(args: &[&str], robot: &str, out: &Path) -> serde_json::Value {
-    let mut all = vec!["vertical-jump"];
+    let mut all = vec!["vertical-jump", "--sim"];
     all.extend_from_slice(args);
     all.extend_from_slice(&[
         "--robot",
@@ -65,6 +65,7 @@ fn a_short_session_improves_the_jump_and_writes_its_run_directory() {
     // jump, bit for bit (the parameters go through policy.toml's decimal floats and back)
     let (ok, stdout, stderr) = learner(&[
         "eval",
+        "--sim",
         "--task",
         "vertical-jump",
         "--policy",

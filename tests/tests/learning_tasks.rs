@@ -54,6 +54,7 @@ fn a_short_hopping_session_lowers_the_cost_and_reports_the_spring() {
     let robot = unique_robot("hop");
     let (ok, stdout, stderr) = learner(&[
         "hop",
+        "--sim",
         "--updates",
         "4",
         "--rollouts",
@@ -126,6 +127,7 @@ fn a_small_long_jump_library_is_learned_and_played() {
     let robot = unique_robot("lj");
     let (ok, stdout, stderr) = learner(&[
         "long-jump",
+        "--sim",
         "--from",
         "-0.1",
         "--to",
@@ -201,6 +203,7 @@ fn a_small_long_jump_library_is_learned_and_played() {
     let lib = out.to_str().expect("utf-8");
     let (ok, stdout, stderr) = learner(&[
         "jump",
+        "--sim",
         "--library",
         lib,
         "--distance",
@@ -234,6 +237,7 @@ fn a_small_long_jump_library_is_learned_and_played() {
     );
     let (ok, _, stderr) = learner(&[
         "jump",
+        "--sim",
         "--library",
         lib,
         "--distance",

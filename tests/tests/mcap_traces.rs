@@ -112,6 +112,7 @@ fn eval_traces_read_back_with_the_python_mcap_reader() {
         for path in [&m, &c] {
             let (ok, stdout, stderr) = learner(&[
                 "eval",
+                "--sim",
                 "--task",
                 task,
                 "--robot",
@@ -150,6 +151,7 @@ fn the_trace_format_flag_overrides_the_extension() {
     let out = dir.path().join("trace.out");
     let (ok, _, stderr) = learner(&[
         "eval",
+        "--sim",
         "--task",
         "vertical-jump",
         "--robot",
@@ -162,6 +164,7 @@ fn the_trace_format_flag_overrides_the_extension() {
     assert!(!out.exists());
     let (ok, _, stderr) = learner(&[
         "eval",
+        "--sim",
         "--task",
         "vertical-jump",
         "--robot",
@@ -188,6 +191,7 @@ fn run_directory_traces_are_mcap_by_default_and_csv_when_asked() {
     let (a, b) = (dir.path().join("mcap"), dir.path().join("csv"));
     let args = [
         "vertical-jump",
+        "--sim",
         "--updates",
         "1",
         "--rollouts",

@@ -6,8 +6,9 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use tests::{bin, learner, unique_robot};
 
-const ARGS: [&str; 10] = [
+const ARGS: [&str; 11] = [
     "vertical-jump",
+    "--sim",
     "--updates",
     "40",
     "--rollouts",
@@ -68,6 +69,7 @@ fn a_killed_run_resumes_to_the_uninterrupted_result() {
     let robot_c = unique_robot("resume-c");
     let (ok, _, stderr) = learner(&[
         "vertical-jump",
+        "--sim",
         "--resume",
         b.to_str().expect("utf-8"),
         "--robot",
@@ -89,6 +91,7 @@ fn resume_refuses_a_directory_without_a_run() {
     let dir = tempfile::tempdir().expect("a temp dir");
     let (ok, _, stderr) = learner(&[
         "vertical-jump",
+        "--sim",
         "--resume",
         dir.path().to_str().expect("utf-8"),
         "--robot",
@@ -109,6 +112,7 @@ fn resume_refuses_a_run_with_absurd_sessions() {
     let out = dir.path().join("run");
     let (ok, _, stderr) = learner(&[
         "vertical-jump",
+        "--sim",
         "--updates",
         "1",
         "--rollouts",
@@ -129,6 +133,7 @@ fn resume_refuses_a_run_with_absurd_sessions() {
     std::fs::write(&path, run.to_string()).expect("rewritten");
     let (ok, _, stderr) = learner(&[
         "vertical-jump",
+        "--sim",
         "--resume",
         out.to_str().expect("utf-8"),
         "--robot",

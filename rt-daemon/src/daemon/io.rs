@@ -13,8 +13,11 @@
 //! The latched state (mode, reason, faults) goes to the state file's writer on every change
 //! ([`super::state_file`]); a write that fails latches a fault.
 //!
-//! Only one daemon serves a robot: the request service admits one subscriber, so a second
-//! daemon for the same robot name fails to start with a message saying so. A failed publish is
+//! Only one daemon serves a robot: the operator service admits one subscriber, taken first,
+//! so a second daemon for the same robot name fails to start with a message saying so. (Not
+//! the request service: a link tunnel takes a subscriber on every service it bridges, and it
+//! bridges requests but never the operator's service — which, with its one subscriber slot
+//! held by the daemon, no tunnel could bridge anyway.) A failed publish is
 //! logged and the daemon goes on serving; only losing the ports at start ends it.
 
 use super::handoff::CommandFlags;
@@ -156,7 +159,7 @@ fn kept(l: Latched) -> Latched {
 /// Why the I/O thread could not serve.
 #[derive(Debug, thiserror::Error)]
 pub enum IoError {
-    /// The request service's one subscriber slot is taken: another daemon (alive, or dead
+    /// The operator service's one subscriber slot is taken: another daemon (alive, or dead
     /// with its resources not yet cleaned up) serves this robot name.
     #[error("another rt-daemon is already serving robot `{robot}`")]
     AlreadyServing {
@@ -186,8 +189,8 @@ pub fn io_loop(
     }
     let node = shm_schema::ipc::node(&shm_schema::ipc::daemon_node_name(&settings.robot))?;
     let services = Services::open(&node, &settings.robot)?;
-    let requests = services
-        .request
+    let operator = services
+        .operator
         .subscriber_builder()
         .create()
         .map_err(|e| match e {
@@ -195,18 +198,18 @@ pub fn io_loop(
                 robot: settings.robot.clone(),
                 source: e,
             },
-            e => IoError::Ipc(IpcError::new("subscribe to rollout requests", e)),
+            e => IoError::Ipc(IpcError::new("operator subscriber", e)),
         })?;
+    let requests = services
+        .request
+        .subscriber_builder()
+        .create()
+        .map_err(ipc_err("subscribe to rollout requests"))?;
     let commands = services
         .command
         .subscriber_builder()
         .create()
         .map_err(ipc_err("command subscriber"))?;
-    let operator = services
-        .operator
-        .subscriber_builder()
-        .create()
-        .map_err(ipc_err("operator subscriber"))?;
     let traces = services
         .trace
         .publisher_builder()
