@@ -7,7 +7,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use shm_schema::ipc::{IpcError, Services, ipc_err};
+use shm_schema::ipc::{IpcError, Services, TraceService, ipc_err};
 use shm_schema::{
     Command, CommandKind, Outcome, RejectReason, Rejection, RolloutRequest, SchemaError, Status,
     TraceHeader, TraceSample,
@@ -123,6 +123,24 @@ fn monotonic_ns() -> u64 {
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
+/// `CLOCK_REALTIME`, ns since the Unix epoch (a request's send time: the daemon rejects one
+/// that arrives too late, e.g. after a link held it).
+fn unix_now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// A random, non-zero client id (the OS's randomness: distinct across processes and hosts).
+fn new_client_id() -> u64 {
+    loop {
+        let id: u64 = rand::random();
+        if id != 0 {
+            return id;
+        }
+    }
+}
+
 /// A trace as received.
 #[derive(Debug, Clone)]
 pub struct Trace {
@@ -141,6 +159,8 @@ pub struct DaemonClient {
     robot: String,
     _node: Node<ipc::Service>,
     _services: Services,
+    _traces_service: TraceService,
+    client_id: u64,
     requests: Publisher<ipc::Service, RolloutRequest, ()>,
     commands: Publisher<ipc::Service, Command, ()>,
     traces: Subscriber<ipc::Service, [TraceSample], TraceHeader>,
@@ -170,8 +190,10 @@ impl DaemonClient {
             .publisher_builder()
             .create()
             .map_err(ipc_err("command publisher"))?;
-        let traces = services
-            .trace
+        // this client's own trace service: the daemon sends it the traces of its requests only
+        let client_id = new_client_id();
+        let traces_service = shm_schema::ipc::trace_service(&node, robot, client_id)?;
+        let traces = traces_service
             .subscriber_builder()
             .create()
             .map_err(ipc_err("trace subscriber"))?;
@@ -196,6 +218,8 @@ impl DaemonClient {
             robot: robot.into(),
             _node: node,
             _services: services,
+            _traces_service: traces_service,
+            client_id,
             requests,
             commands,
             traces,
@@ -212,6 +236,11 @@ impl DaemonClient {
     /// The robot name.
     pub fn robot(&self) -> &str {
         &self.robot
+    }
+
+    /// This client's id (its requests carry it; its traces come on its own service).
+    pub fn client_id(&self) -> u64 {
+        self.client_id
     }
 
     fn poll_status(&mut self) -> Result<(), ClientError> {
@@ -302,6 +331,8 @@ impl DaemonClient {
     /// order), then waits for their traces in that order with [`DaemonClient::wait_trace_with`].
     pub fn send_request(&mut self, mut request: RolloutRequest) -> Result<u64, ClientError> {
         request.request_id = self.next_request_id();
+        request.client_id = self.client_id;
+        request.sent_unix_ns = unix_now_ns();
         let id = request.request_id;
         self.requests
             .send_copy(request)
@@ -353,7 +384,7 @@ impl DaemonClient {
         loop {
             while let Some(s) = self.traces.receive().map_err(ipc_err("receive a trace"))? {
                 let h = *s.user_header();
-                if h.request_id != id {
+                if h.request_id != id || h.client_id != self.client_id {
                     continue;
                 }
                 let (outcome, reason) =

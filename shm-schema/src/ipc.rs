@@ -1,7 +1,10 @@
 //! The iceoryx2 services of one robot, opened with the same settings by both sides (feature
 //! `ipc`). Only publish-subscribe and events: they also cross hosts over a tunnel.
 
-use crate::{Command, RolloutRequest, Service, Status, TraceHeader, TraceSample, service_name};
+use crate::{
+    Command, RolloutRequest, Service, Status, TraceHeader, TraceSample, service_name,
+    trace_service_name,
+};
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
@@ -14,20 +17,22 @@ pub const REQUEST_QUEUE: usize = 64;
 /// The command and operator services' queue per sender (iceoryx2 keeps one per
 /// publisher–subscriber pair, so one sender's flood overwrites only its own).
 pub const COMMAND_QUEUE: usize = 16;
-/// Traces a subscriber can hold before the oldest is dropped. Every client of a robot
-/// receives every trace: a client that lets more than this many traces of other clients'
-/// requests arrive after its own before it reads loses its own (it then times out). One
-/// learner per robot does not meet this; several busy clients on a loaded host can.
+/// Traces a client's subscriber can hold before the oldest is dropped. Each client has its
+/// own trace service and receives only the traces of its own requests, one per request (a
+/// second one: the late trace of a request it gave up on).
 pub const TRACE_QUEUE: usize = 2;
 /// Most operator commands (`rt-daemon ctl`) connected to one robot at once: their own
 /// service, so that clients holding every slot of the command service cannot lock the
 /// operator out.
 pub const MAX_OPERATORS: usize = 2;
-/// Most clients (learners, operator tools) per robot. With the trace queue this sizes the
-/// trace segment, which is allocated once for the longest trace: about
-/// (MAX_CLIENTS · (TRACE_QUEUE + 1) + 2) · MAX_TRACE_SAMPLES · 168 B ≈ 35 MB (the daemon
-/// loans two: one lent to the rollout being written, one for a rejection meanwhile).
+/// Most clients (learners, operator tools) per robot.
 pub const MAX_CLIENTS: usize = 4;
+/// Ports on a client's trace service: the client and the daemon, and a link tunnel's pair
+/// where the client is on another host. The daemon's publisher there loans samples for the
+/// longest trace: about (2 · (TRACE_QUEUE + 1) + 2) · MAX_TRACE_SAMPLES · 168 B ≈ 20 MB per
+/// client the daemon serves (it loans two: one lent to the rollout being written, one for a
+/// rejection meanwhile).
+pub const TRACE_PORTS: usize = 2;
 
 /// The cause an [`IpcError`] carries: iceoryx2's own error (or ours, for a name we could not
 /// build), kept as a typed value so that a caller can downcast it instead of parsing text.
@@ -93,8 +98,6 @@ pub fn ipc_err<E: core::error::Error + Send + Sync + 'static>(
 pub struct Services {
     /// Learner → daemon.
     pub request: publish_subscribe::PortFactory<ipc::Service, RolloutRequest, ()>,
-    /// Daemon → learner.
-    pub trace: publish_subscribe::PortFactory<ipc::Service, [TraceSample], TraceHeader>,
     /// Daemon → anyone (history 1: a new subscriber sees the last status at once).
     pub status: publish_subscribe::PortFactory<ipc::Service, Status, ()>,
     /// Any client → daemon: stop and e-stop.
@@ -148,18 +151,26 @@ impl From<IpcError> for OpenExistingError {
     }
 }
 
-/// Opens a service builder's service, or creates it too when `create`.
+/// Opens a service, or creates it too when `create`.
+///
+/// An existing service is opened with `$open` — the types and the pattern only, no settings
+/// required — and only a missing one is created, with `$full`, our settings. So a process of
+/// ours can use a service another side created with other settings: a link tunnel's mirror of
+/// the daemon's service on a workstation is created with that host's iceoryx2 defaults
+/// (`[defaults.publish-subscribe]` / `[defaults.event]`), not with ours
+/// (`deploy/link/README.md`). Both builders are evaluated afresh for each attempt.
 macro_rules! open {
-    ($builder:expr, $create:expr, $what:literal, $not_found:path) => {{
-        let b = $builder;
-        if $create {
-            b.open_or_create().map_err(ipc_err($what))
-        } else {
-            match b.open() {
+    ($full:expr, $open:expr, $create:expr, $what:literal, $not_found:path, $exists:path) => {{
+        match $open.open() {
+            Ok(s) => Ok(s),
+            Err($not_found) if $create => match $full.create() {
                 Ok(s) => Ok(s),
-                Err($not_found) => return Err(OpenExistingError::NotFound),
+                // created meanwhile by another process
+                Err($exists) => $open.open().map_err(ipc_err($what)),
                 Err(e) => Err(ipc_err($what)(e)),
-            }
+            },
+            Err($not_found) => return Err(OpenExistingError::NotFound),
+            Err(e) => Err(ipc_err($what)(e)),
         }
     }};
 }
@@ -181,10 +192,13 @@ impl Services {
         robot: &str,
         create: bool,
     ) -> Result<Self, OpenExistingError> {
+        use iceoryx2::service::builder::event::EventCreateError as EC;
         use iceoryx2::service::builder::event::EventOpenError as E;
+        use iceoryx2::service::builder::publish_subscribe::PublishSubscribeCreateError as C;
         use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError as P;
+        let request_name = name(robot, Service::RolloutRequest)?;
         let request = open!(
-            node.service_builder(&name(robot, Service::RolloutRequest)?)
+            node.service_builder(&request_name)
                 .publish_subscribe::<RolloutRequest>()
                 .max_publishers(MAX_CLIENTS)
                 // the daemon and a link tunnel (which subscribes to every service it bridges);
@@ -192,58 +206,57 @@ impl Services {
                 .max_subscribers(2)
                 .subscriber_max_buffer_size(REQUEST_QUEUE)
                 .history_size(0),
+            node.service_builder(&request_name)
+                .publish_subscribe::<RolloutRequest>(),
             create,
             "open the rollout-request service",
-            P::DoesNotExist
-        )?;
-        let trace = open!(
-            node.service_builder(&name(robot, Service::RolloutTrace)?)
-                .publish_subscribe::<[TraceSample]>()
-                .user_header::<TraceHeader>()
-                .max_publishers(2)
-                .max_subscribers(MAX_CLIENTS)
-                .subscriber_max_buffer_size(TRACE_QUEUE)
-                .subscriber_max_borrowed_samples(1)
-                .history_size(0),
-            create,
-            "open the rollout-trace service",
-            P::DoesNotExist
+            P::DoesNotExist,
+            C::AlreadyExists
         )?;
         let status = status_service(node, robot, create)?;
+        let command_name = name(robot, Service::Command)?;
         let command = open!(
-            node.service_builder(&name(robot, Service::Command)?)
+            node.service_builder(&command_name)
                 .publish_subscribe::<Command>()
                 .max_publishers(MAX_CLIENTS)
                 .max_subscribers(2)
                 .subscriber_max_buffer_size(COMMAND_QUEUE)
                 .history_size(0),
+            node.service_builder(&command_name)
+                .publish_subscribe::<Command>(),
             create,
             "open the command service",
-            P::DoesNotExist
+            P::DoesNotExist,
+            C::AlreadyExists
         )?;
         let operator = operator_service(node, robot, create)?;
         let operator_wake = operator_wake_service(node, robot, create)?;
+        let daemon_wake_name = name(robot, Service::DaemonWake)?;
         let daemon_wake = open!(
-            node.service_builder(&name(robot, Service::DaemonWake)?)
+            node.service_builder(&daemon_wake_name)
                 .event()
                 .max_notifiers(MAX_CLIENTS)
                 .max_listeners(2),
+            node.service_builder(&daemon_wake_name).event(),
             create,
             "open the daemon-wake event",
-            E::DoesNotExist
+            E::DoesNotExist,
+            EC::AlreadyExists
         )?;
+        let client_wake_name = name(robot, Service::ClientWake)?;
         let client_wake = open!(
-            node.service_builder(&name(robot, Service::ClientWake)?)
+            node.service_builder(&client_wake_name)
                 .event()
                 .max_notifiers(2)
                 .max_listeners(MAX_CLIENTS),
+            node.service_builder(&client_wake_name).event(),
             create,
             "open the client-wake event",
-            E::DoesNotExist
+            E::DoesNotExist,
+            EC::AlreadyExists
         )?;
         Ok(Self {
             request,
-            trace,
             status,
             command,
             operator,
@@ -254,23 +267,69 @@ impl Services {
     }
 }
 
+/// A client's trace service (daemon → that client only).
+pub type TraceService = publish_subscribe::PortFactory<ipc::Service, [TraceSample], TraceHeader>;
+
+/// Opens (or creates) the trace service of client `client_id` of `robot`
+/// ([`crate::trace_service_name`]). The client opens it before its first request; the daemon
+/// when a request of that client arrives.
+pub fn trace_service(
+    node: &Node<ipc::Service>,
+    robot: &str,
+    client_id: u64,
+) -> Result<TraceService, IpcError> {
+    use iceoryx2::service::builder::publish_subscribe::PublishSubscribeCreateError as C;
+    use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError as P;
+    let n = trace_service_name(robot, client_id).map_err(ipc_err("service name"))?;
+    let n = ServiceName::new(n.as_str()).map_err(ipc_err("service name"))?;
+    let typed = || {
+        node.service_builder(&n)
+            .publish_subscribe::<[TraceSample]>()
+            .user_header::<TraceHeader>()
+    };
+    let r: Result<TraceService, OpenExistingError> = (|| {
+        open!(
+            typed()
+                .max_publishers(TRACE_PORTS)
+                .max_subscribers(TRACE_PORTS)
+                .subscriber_max_buffer_size(TRACE_QUEUE)
+                .subscriber_max_borrowed_samples(1)
+                .history_size(0),
+            typed(),
+            true,
+            "open a client's rollout-trace service",
+            P::DoesNotExist,
+            C::AlreadyExists
+        )
+        .map_err(OpenExistingError::Ipc)
+    })();
+    r.map_err(|e| match e {
+        OpenExistingError::Ipc(e) => e,
+        OpenExistingError::NotFound => IpcError::check("open a client's rollout-trace service"),
+    })
+}
+
 fn status_service(
     node: &Node<ipc::Service>,
     robot: &str,
     create: bool,
 ) -> Result<publish_subscribe::PortFactory<ipc::Service, Status, ()>, OpenExistingError> {
+    use iceoryx2::service::builder::publish_subscribe::PublishSubscribeCreateError as C;
     use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError as P;
+    let n = name(robot, Service::Status)?;
     let s = open!(
-        node.service_builder(&name(robot, Service::Status)?)
+        node.service_builder(&n)
             .publish_subscribe::<Status>()
             .max_publishers(2)
             // the operator command reads the status even when every client's slot is taken
             .max_subscribers(MAX_CLIENTS + MAX_OPERATORS)
             .subscriber_max_buffer_size(2)
             .history_size(1),
+        node.service_builder(&n).publish_subscribe::<Status>(),
         create,
         "open the status service",
-        P::DoesNotExist
+        P::DoesNotExist,
+        C::AlreadyExists
     )?;
     Ok(s)
 }
@@ -280,9 +339,11 @@ fn operator_service(
     robot: &str,
     create: bool,
 ) -> Result<publish_subscribe::PortFactory<ipc::Service, Command, ()>, OpenExistingError> {
+    use iceoryx2::service::builder::publish_subscribe::PublishSubscribeCreateError as C;
     use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError as P;
+    let n = name(robot, Service::Operator)?;
     let s = open!(
-        node.service_builder(&name(robot, Service::Operator)?)
+        node.service_builder(&n)
             .publish_subscribe::<Command>()
             .max_publishers(MAX_OPERATORS)
             // the daemon alone: a second daemon for the robot cannot subscribe (the daemon's
@@ -290,9 +351,14 @@ fn operator_service(
             .max_subscribers(1)
             .subscriber_max_buffer_size(COMMAND_QUEUE)
             .history_size(0),
+        // opened as created: the single subscriber is what guards one daemon per robot
+        node.service_builder(&n)
+            .publish_subscribe::<Command>()
+            .max_subscribers(1),
         create,
         "open the operator service",
-        P::DoesNotExist
+        P::DoesNotExist,
+        C::AlreadyExists
     )?;
     Ok(s)
 }
@@ -302,15 +368,19 @@ fn operator_wake_service(
     robot: &str,
     create: bool,
 ) -> Result<event::PortFactory<ipc::Service>, OpenExistingError> {
+    use iceoryx2::service::builder::event::EventCreateError as EC;
     use iceoryx2::service::builder::event::EventOpenError as E;
+    let n = name(robot, Service::OperatorWake)?;
     let s = open!(
-        node.service_builder(&name(robot, Service::OperatorWake)?)
+        node.service_builder(&n)
             .event()
             .max_notifiers(MAX_OPERATORS)
             .max_listeners(1),
+        node.service_builder(&n).event(),
         create,
         "open the operator-wake event",
-        E::DoesNotExist
+        E::DoesNotExist,
+        EC::AlreadyExists
     )?;
     Ok(s)
 }

@@ -14,7 +14,9 @@ mod status;
 mod trace;
 
 pub use command::{Command, CommandKind};
-pub use names::{MAX_ROBOT_NAME, MAX_SERVICE_NAME, NameError, Service, service_name};
+pub use names::{
+    MAX_ROBOT_NAME, MAX_SERVICE_NAME, NameError, Service, service_name, trace_service_name,
+};
 pub use request::{
     MAX_PARAMS, RejectReason, Rejection, RolloutRequest, SettingsRange, Task, TaskSettings,
     ValidRequest,
@@ -24,7 +26,7 @@ pub use trace::{MAX_TRACE_SAMPLES, Outcome, TraceHeader, TraceSample, phase};
 
 /// Version of the message layout; part of every service name and every message, so that a
 /// daemon and a learner built from different schemas never exchange data.
-pub const SCHEMA_VERSION: u32 = 5;
+pub const SCHEMA_VERSION: u32 = 6;
 
 /// Why a received message is not acceptable (status, trace header, command).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

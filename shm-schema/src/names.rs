@@ -1,18 +1,20 @@
-//! Service names: `<robot>/v<SCHEMA_VERSION>/<service>`.
+//! Service names: `<robot>/v<SCHEMA_VERSION>/<service>`, and a client's trace service
+//! `<robot>/v<SCHEMA_VERSION>/rollout-trace/<client id, 16 hex digits>`.
 
 use crate::SCHEMA_VERSION;
 
 /// Longest robot name, bytes.
 pub const MAX_ROBOT_NAME: usize = 32;
 /// Longest service name, bytes.
-pub const MAX_SERVICE_NAME: usize = 64;
+pub const MAX_SERVICE_NAME: usize = 80;
 
 /// The services of one robot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Service {
     /// Learner → daemon: rollout requests.
     RolloutRequest,
-    /// Daemon → learner: rollout traces.
+    /// Daemon → one client: its rollout traces; the name's prefix, each client has its own
+    /// ([`trace_service_name`]).
     RolloutTrace,
     /// Daemon → anyone: status.
     Status,
@@ -92,6 +94,26 @@ pub fn service_name(
     Ok(name)
 }
 
+/// The trace service of client `client_id` of `robot`: `<robot>/v<V>/rollout-trace/<16 hex
+/// digits>`, e.g. `leg0/v6/rollout-trace/00000000deadbeef`.
+pub fn trace_service_name(
+    robot: &str,
+    client_id: u64,
+) -> Result<heapless::String<MAX_SERVICE_NAME>, NameError> {
+    let mut name = service_name(robot, Service::RolloutTrace)?;
+    name.push('/').map_err(|_| NameError::RobotName)?;
+    for shift in (0..16).rev() {
+        let nibble = ((client_id >> (4 * shift)) & 0xF) as u8;
+        let c = char::from(if nibble < 10 {
+            b'0' + nibble
+        } else {
+            b'a' + nibble - 10
+        });
+        name.push(c).map_err(|_| NameError::RobotName)?;
+    }
+    Ok(name)
+}
+
 fn format_u32(mut v: u32, buf: &mut [u8; 10]) -> &str {
     let mut i = buf.len();
     loop {
@@ -112,7 +134,7 @@ mod tests {
     #[test]
     fn names_carry_robot_and_version() {
         let n = service_name("leg0", Service::RolloutRequest).expect("valid");
-        assert_eq!(n.as_str(), "leg0/v5/rollout-request");
+        assert_eq!(n.as_str(), "leg0/v6/rollout-request");
         assert_eq!(service_name("", Service::Status), Err(NameError::RobotName));
         assert_eq!(
             service_name("leg/0", Service::Status),
@@ -121,5 +143,13 @@ mod tests {
         let bytes = [b'a'; MAX_ROBOT_NAME];
         let long = core::str::from_utf8(&bytes).expect("ASCII");
         assert!(service_name(long, Service::RolloutRequest).is_ok());
+        let t = trace_service_name(long, u64::MAX).expect("the longest fits");
+        assert!(t.ends_with("/v6/rollout-trace/ffffffffffffffff"), "{t}");
+        assert_eq!(
+            trace_service_name("leg0", 0xdead_beef)
+                .expect("valid")
+                .as_str(),
+            "leg0/v6/rollout-trace/00000000deadbeef"
+        );
     }
 }

@@ -144,6 +144,15 @@ pub struct RolloutRequest {
     /// client (the learner derives it from the parameters, so a run stays reproducible). 0:
     /// the model's own fixed seed, the same noise every rollout. Hardware ignores it.
     pub noise_seed: u32,
+    /// The client that asks (non-zero, random per client process): the daemon sends the trace
+    /// on that client's own trace service (`<robot>/v<V>/rollout-trace/<client as 16 hex
+    /// digits>`, [`crate::trace_service_name`]), so that only the client that asked receives
+    /// it; with `request_id` it also makes a request unique (a retransmission runs once).
+    pub client_id: u64,
+    /// When the client sent it, `CLOCK_REALTIME`, ns since the Unix epoch: the daemon rejects a
+    /// request older than its configured age ([`RejectReason::Stale`]), e.g. one that sat in a
+    /// link's queue while the link was down (hosts' clocks must be synchronised for that).
+    pub sent_unix_ns: u64,
     /// Policy parameters; entries past `param_count` are ignored.
     pub params: [f64; MAX_PARAMS],
     /// Task settings.
@@ -171,6 +180,12 @@ pub enum RejectReason {
     /// The daemon is faulted, stopped or busy (detail: [`Rejection::not_ready`]'s mode and
     /// reason).
     NotReady = 7,
+    /// No client id (0): nobody to answer (the daemon logs it and sends no trace; not part of
+    /// [`RolloutRequest::validate`], which checks the policy and is also used in process).
+    NoClient = 8,
+    /// The request is older than the daemon accepts, or from the future: its sender's clock
+    /// and the daemon's differ by more than that (detail: |age| in ms, saturating).
+    Stale = 9,
 }
 
 impl RejectReason {
@@ -185,6 +200,8 @@ impl RejectReason {
             5 => RejectReason::ParameterOutOfRange,
             6 => RejectReason::SettingOutOfRange,
             7 => RejectReason::NotReady,
+            8 => RejectReason::NoClient,
+            9 => RejectReason::Stale,
             _ => return None,
         })
     }
@@ -224,6 +241,15 @@ impl Rejection {
             crate::Mode::from_code(detail >> 16)?,
             crate::ModeReason::from_code(detail & 0xFFFF)?,
         ))
+    }
+
+    /// A [`RejectReason::Stale`] rejection of a request `age_ms` old (negative: sent "after"
+    /// it arrived, by the clocks).
+    pub fn stale(age_ms: i64) -> Self {
+        Self {
+            reason: RejectReason::Stale,
+            detail: u32::try_from(age_ms.unsigned_abs()).unwrap_or(u32::MAX),
+        }
     }
 
     /// The setting a [`RejectReason::SettingOutOfRange`] detail names.
@@ -271,6 +297,11 @@ impl core::fmt::Display for Rejection {
                 ),
                 None => write!(f, "the daemon is not ready (faulted, stopped or busy)"),
             },
+            RejectReason::NoClient => write!(f, "the request names no client (client_id 0)"),
+            RejectReason::Stale => write!(
+                f,
+                "the request arrived {d} ms from when it was sent, more than the daemon accepts (a link that held it, or the hosts' clocks differ: synchronise them, e.g. with chrony)"
+            ),
         }
     }
 }
@@ -284,6 +315,10 @@ pub struct ValidRequest {
     pub request_id: u64,
     /// The sensor-noise seed (0: the model's own).
     pub noise_seed: u32,
+    /// The client that asked (non-zero).
+    pub client_id: u64,
+    /// When it was sent, ns since the Unix epoch (the sender's clock).
+    pub sent_unix_ns: u64,
     /// The parameters (`task.parameter_count()` of them, then zeros).
     pub params: [f64; MAX_PARAMS],
     /// The settings.
@@ -311,6 +346,8 @@ impl RolloutRequest {
             request_id,
             param_count: params.len() as u32,
             noise_seed: 0,
+            client_id: 0,
+            sent_unix_ns: 0,
             params: p,
             settings: TaskSettings::for_task(task),
         }
@@ -383,6 +420,8 @@ impl RolloutRequest {
             task,
             request_id: self.request_id,
             noise_seed: self.noise_seed,
+            client_id: self.client_id,
+            sent_unix_ns: self.sent_unix_ns,
             params,
             settings: *s,
         })
@@ -394,7 +433,7 @@ fn within(v: f64, (lo, hi): (f64, f64)) -> bool {
 }
 
 const _: () = assert!(core::mem::size_of::<TaskSettings>() == 40);
-const _: () = assert!(core::mem::size_of::<RolloutRequest>() == 24 + 8 * MAX_PARAMS + 40);
+const _: () = assert!(core::mem::size_of::<RolloutRequest>() == 40 + 8 * MAX_PARAMS + 40);
 
 #[cfg(test)]
 mod tests {

@@ -66,6 +66,9 @@ pub struct TraceHeader {
     /// Wall time the RT thread spent on the rollout, from its start to its last tick, ns
     /// (in freerun: the rollout's compute; the rest of a round trip is IPC).
     pub rollout_wall_ns: u64,
+    /// The client the request came from (its `client_id`; the trace goes out on that
+    /// client's trace service only).
+    pub client_id: u64,
 }
 
 impl Default for TraceHeader {
@@ -82,6 +85,7 @@ impl Default for TraceHeader {
             task: 0,
             reserved: 0,
             rollout_wall_ns: 0,
+            client_id: 0,
         }
     }
 }
@@ -171,7 +175,7 @@ impl TraceSample {
     }
 }
 
-const _: () = assert!(core::mem::size_of::<TraceHeader>() == 56);
+const _: () = assert!(core::mem::size_of::<TraceHeader>() == 64);
 const _: () = assert!(core::mem::size_of::<TraceSample>() == 8 + 8 + 9 * 16 + 8);
 
 /// The controller phase codes of [`TraceSample::phase`].

@@ -10,6 +10,7 @@
 //! lock_memory = true         # mlockall before the loop
 //! [rollout]
 //! max_duration_s = 15.0      # a rollout is cut (Aborted) after this long (at most 15 s)
+//! max_request_age_ms = 2000  # a request sent longer ago (sender's clock) is rejected; 0: any age
 //! [status]
 //! period_ms = 100            # status publishing period
 //! [state]
@@ -104,12 +105,18 @@ impl Default for RtConfig {
 pub struct RolloutConfig {
     /// Longest rollout, s.
     pub max_duration_s: f64,
+    /// A request that arrives longer than this after it was sent (its `sent_unix_ns` against
+    /// this host's clock, either way) is rejected, not run: one a link held while it was down
+    /// runs no later than this. 0: any age. Across hosts the clocks must be synchronised
+    /// (chrony, PTP) to well within it.
+    pub max_request_age_ms: u64,
 }
 
 impl Default for RolloutConfig {
     fn default() -> Self {
         Self {
             max_duration_s: 15.0,
+            max_request_age_ms: 2000,
         }
     }
 }

@@ -25,12 +25,13 @@ use super::rt::{Shared, daemon_faults};
 use super::sd_notify::SdNotify;
 use super::state_file::{Latched, StateRecord, Writer};
 use super::trace_lender::Lender;
+use super::trace_outlets::TraceOutlets;
 use iceoryx2::port::subscriber::SubscriberCreateError;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use shm_schema::ipc::{IpcError, Services, ipc_err};
 use shm_schema::{
-    Command, CommandKind, MAX_TRACE_SAMPLES, Mode, ModeReason, Outcome, Rejection, SCHEMA_VERSION,
+    Command, CommandKind, Mode, ModeReason, Outcome, Rejection, SCHEMA_VERSION,
     Status, TraceHeader, ValidRequest,
 };
 use std::collections::VecDeque;
@@ -59,6 +60,24 @@ pub struct IoSettings {
     pub busy_poll: Duration,
     /// Where the latched state goes (`None`: not kept across restarts).
     pub state: Option<std::sync::Arc<Writer>>,
+    /// Requests sent longer ago than this when they arrive are rejected (`None`: any age);
+    /// by the sender's and this host's `CLOCK_REALTIME`.
+    pub max_request_age: Option<Duration>,
+}
+
+/// Requests remembered to recognise a retransmission (the same client and request id again).
+const RECENT_REQUESTS: usize = 256;
+
+/// `CLOCK_REALTIME`, ns since the Unix epoch (a request's age).
+fn unix_now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// How old a request sent at `sent_unix_ns` is now, ms (negative: from the future).
+fn request_age_ms(sent_unix_ns: u64, now_unix_ns: u64) -> i64 {
+    (now_unix_ns as i128 - sent_unix_ns as i128).div_euclid(1_000_000) as i64
 }
 
 /// Which service a command came on.
@@ -210,15 +229,8 @@ pub fn io_loop(
         .subscriber_builder()
         .create()
         .map_err(ipc_err("command subscriber"))?;
-    let traces = services
-        .trace
-        .publisher_builder()
-        .initial_max_slice_len(MAX_TRACE_SAMPLES)
-        .allocation_strategy(AllocationStrategy::Static)
-        // one lent to the trace slot, one for a rejection meanwhile
-        .max_loaned_samples(2)
-        .create()
-        .map_err(ipc_err("trace publisher"))?;
+    // each client's trace publisher, opened with its first request
+    let mut outlets = TraceOutlets::new(&node, &settings.robot);
     let status = services
         .status
         .publisher_builder()
@@ -262,11 +274,20 @@ pub fn io_loop(
     let mut last_status = Instant::now() - settings.status_period;
     let mut last_backend_fault = 0u32;
     let mut queue: VecDeque<ValidRequest> = VecDeque::with_capacity(MAX_QUEUED);
+    let mut recent: VecDeque<(u64, u64)> = VecDeque::with_capacity(RECENT_REQUESTS);
     let mut rejected: u64 = 0;
-    let publish_rejection = |request_id: u64, task: u32, r: Rejection| {
-        let sent = traces
-            .loan_slice_uninit(0)
-            .map_err(ipc_err("loan a trace"))
+    let mut duplicates: u64 = 0;
+    // the client of the request last posted to the mailbox
+    let mut posted: Option<u64> = None;
+    let publish_rejection = |outlets: &mut TraceOutlets,
+                             keep: Option<u64>,
+                             client_id: u64,
+                             request_id: u64,
+                             task: u32,
+                             r: Rejection| {
+        let sent = outlets
+            .publisher(client_id, keep)
+            .and_then(|p| p.loan_slice_uninit(0).map_err(ipc_err("loan a trace")))
             .and_then(|mut s| {
                 *s.user_header_mut() = TraceHeader {
                     schema_version: SCHEMA_VERSION,
@@ -275,6 +296,7 @@ pub fn io_loop(
                     reason: r.reason as u32,
                     reason_detail: r.detail,
                     task,
+                    client_id,
                     ..TraceHeader::default()
                 };
                 let s = s.write_from_fn(|_| unreachable!("an empty slice has no element"));
@@ -357,14 +379,53 @@ pub fn io_loop(
             let r = Rejection::not_ready(Mode::Stopped, ModeReason::StopCommand);
             for q in queue.drain(..).chain(shared.mailbox.take()) {
                 rejected += 1;
-                publish_rejection(q.request_id, q.task as u32, r);
+                let keep = lender.lent_client();
+                publish_rejection(&mut outlets, keep, q.client_id, q.request_id, q.task as u32, r);
             }
         }
 
         while let Ok(Some(sample)) = requests.receive() {
             let r = *sample.payload();
             drop(sample);
+            if r.client_id == 0 {
+                rejected += 1;
+                log(format_args!(
+                    "ignored request {}: {} (nobody to answer)",
+                    r.request_id,
+                    Rejection {
+                        reason: shm_schema::RejectReason::NoClient,
+                        detail: 0
+                    }
+                ));
+                continue;
+            }
+            // a retransmission (the same client and id again) runs once: the first one's
+            // trace answers it
+            let key = (r.client_id, r.request_id);
+            if recent.contains(&key) {
+                duplicates += 1;
+                log(format_args!(
+                    "ignored request {} of client {:016x}: a duplicate ({duplicates} so far)",
+                    r.request_id, r.client_id
+                ));
+                continue;
+            }
+            if recent.len() == RECENT_REQUESTS {
+                recent.pop_front();
+            }
+            recent.push_back(key);
+            let age_ms = request_age_ms(r.sent_unix_ns, unix_now_ns());
+            let stale = settings
+                .max_request_age
+                .is_some_and(|max| age_ms.unsigned_abs() > max.as_millis() as u64);
+            let keep = lender.lent_client();
             match r.validate() {
+                Ok(_) if stale => {
+                    rejected += 1;
+                    let why = Rejection::stale(age_ms);
+                    log(format_args!("rejected request {}: {why}", r.request_id));
+                    publish_rejection(&mut outlets, keep, r.client_id, r.request_id, r.task, why);
+                }
                 Ok(valid)
                     if matches!(shared.mode(), Mode::Idle | Mode::Running)
                         && queue.len() < MAX_QUEUED =>
@@ -375,12 +436,12 @@ pub fn io_loop(
                     rejected += 1;
                     let why = not_ready();
                     log(format_args!("rejected request {}: {why}", valid.request_id));
-                    publish_rejection(valid.request_id, r.task, why);
+                    publish_rejection(&mut outlets, keep, r.client_id, r.request_id, r.task, why);
                 }
                 Err(rej) => {
                     rejected += 1;
                     log(format_args!("rejected request {}: {rej}", r.request_id));
-                    publish_rejection(r.request_id, r.task, rej);
+                    publish_rejection(&mut outlets, keep, r.client_id, r.request_id, r.task, rej);
                 }
             }
         }
@@ -389,11 +450,25 @@ pub fn io_loop(
         if matches!(shared.mode(), Mode::Fault | Mode::Stopped) {
             for r in queue.drain(..).chain(shared.mailbox.take()) {
                 rejected += 1;
-                publish_rejection(r.request_id, r.task as u32, not_ready());
+                let keep = lender.lent_client();
+                let why = not_ready();
+                publish_rejection(&mut outlets, keep, r.client_id, r.request_id, r.task as u32, why);
             }
         }
 
-        if !shared.shutdown.load(Ordering::Acquire) && lender.lend_to_free_slot(&traces) {
+        // the client whose request runs next: the one posted to the mailbox while it waits
+        // there, else the queue's first (once the RT thread took the posted one, it holds the
+        // slot until its trace is read, so nothing is lent for the wrong request meanwhile)
+        let next_client = |queue: &VecDeque<ValidRequest>, posted: Option<u64>| {
+            if shared.mailbox.is_full() {
+                posted
+            } else {
+                queue.front().map(|q| q.client_id)
+            }
+        };
+        if !shared.shutdown.load(Ordering::Acquire)
+            && lender.lend_to_free_slot(next_client(&queue, posted), &mut outlets)
+        {
             // a request already in the mailbox may have missed the free slot
             shared.wake_rt();
         }
@@ -405,12 +480,14 @@ pub fn io_loop(
             && !shared.shutdown.load(Ordering::Acquire)
             && shared.mailbox.post(next)
         {
+            posted = Some(next.client_id);
             queue.pop_front();
             shared.wake_rt();
         }
 
         if let Some(mut guard) = shared.trace.begin_read() {
-            let sent = lender.send(&mut guard, &traces).and_then(|h| {
+            let next = next_client(&queue, posted);
+            let sent = lender.send(&mut guard, &mut outlets, next).and_then(|h| {
                 client_wake
                     .notify()
                     .map(|_| h)
@@ -530,7 +607,8 @@ pub fn io_loop(
     }
     // whatever still waits is answered, not dropped
     for r in queue.drain(..).chain(shared.mailbox.take()) {
-        publish_rejection(r.request_id, r.task as u32, not_ready());
+        let keep = lender.lent_client();
+        publish_rejection(&mut outlets, keep, r.client_id, r.request_id, r.task as u32, not_ready());
     }
     Ok(())
 }

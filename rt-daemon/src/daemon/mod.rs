@@ -19,6 +19,7 @@ pub(crate) mod sd_notify;
 pub(crate) mod state_file;
 pub(crate) mod stats;
 pub(crate) mod trace_lender;
+pub(crate) mod trace_outlets;
 
 use crate::alloc_count;
 use crate::backend::{Backend, SimBackend};
@@ -255,6 +256,8 @@ pub fn run<B: Backend + Send + 'static>(
             Clock::Freerun => std::time::Duration::from_millis(2),
         },
         state: state.clone(),
+        max_request_age: (config.rollout.max_request_age_ms > 0)
+            .then(|| std::time::Duration::from_millis(config.rollout.max_request_age_ms)),
     };
     let io_priority =
         (clock == Clock::Realtime && rt_cfg.io_priority > 0).then_some(rt_cfg.io_priority);

@@ -306,6 +306,7 @@ pub fn rt_loop<B: Backend>(
             let (h, _) = guard.data();
             *h = TraceHeader {
                 request_id: req.request_id,
+                client_id: req.client_id,
                 task: req.task as u32,
                 // the start time for now; `finish` turns it into the duration
                 rollout_wall_ns: rtsys::now_ns(),

@@ -2,14 +2,19 @@
 //! lends their payloads to the trace slot, so the RT thread writes each rollout straight into
 //! the shared memory that is sent (plain stores; every iceoryx2 call stays in the I/O thread).
 //!
-//! A buffer is lent while the slot is free, and again while a finished trace is being read, so
-//! a request that already waits runs into shared memory too. Each chunk of the trace pool is
+//! Each client has its own trace service ([`super::trace_outlets`]), so a buffer is loaned from
+//! the publisher of the client whose request runs next: it is lent while the slot is free and
+//! that request is known (waiting in the queue or the mailbox), and again while a finished
+//! trace is being read, so a request that already waits runs into shared memory too. A buffer
+//! lent for another client than the one whose request then runs is taken back while the slot
+//! is free; if the rollout already wrote into it, the trace is copied to the right client. Each chunk of the trace pool is
 //! written in full the first time it is lent: its pages are faulted in here rather than in the
 //! RT thread (when memory is not locked), and everything sent is initialised memory. A rollout
 //! that ran without a lent buffer (none could be loaned) is copied out, and counted.
 
 use super::handoff::{TraceGuard, TraceSlot};
 use super::rt::Shared;
+use super::trace_outlets::TraceOutlets;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::*;
 use iceoryx2::sample_mut_uninit::SampleMutUninit;
@@ -23,14 +28,15 @@ use std::time::{Duration, Instant};
 pub type TracePublisher = Publisher<ipc::Service, [TraceSample], TraceHeader>;
 type Loaned = SampleMutUninit<ipc::Service, [MaybeUninit<TraceSample>], TraceHeader>;
 
-/// The loaned sample lent to the trace slot, and the chunks already written once.
+/// The loaned sample lent to the trace slot (with the client whose publisher loaned it), and
+/// the chunks already written once.
 ///
 /// Dropping it takes the buffer back from the slot first; if a rollout still writes into it
 /// (the I/O thread is ending early, e.g. unwinding), the RT thread is stopped before the
 /// sample goes (it leaves its loop within a cycle).
 pub struct Lender<'a> {
     shared: &'a Shared,
-    lent: Option<Loaned>,
+    lent: Option<(u64, Loaned)>,
     prepared: Vec<usize>,
     loan_failed: bool,
     copied: u64,
@@ -53,31 +59,49 @@ impl<'a> Lender<'a> {
         self.copied
     }
 
-    /// Lends a buffer to the slot if it is free and none is lent; true if one was lent now.
-    pub fn lend_to_free_slot(&mut self, traces: &TracePublisher) -> bool {
+    /// The client whose publisher loaned the lent buffer, if one is lent.
+    pub fn lent_client(&self) -> Option<u64> {
+        self.lent.as_ref().map(|(c, _)| *c)
+    }
+
+    /// Lends a buffer of `next`'s publisher (the client whose request runs next) to the slot
+    /// if it is free; one lent for another client is taken back first. True if one was lent
+    /// now.
+    pub fn lend_to_free_slot(&mut self, next: Option<u64>, outlets: &mut TraceOutlets) -> bool {
         let slot: &TraceSlot = &self.shared.trace;
-        if self.lent.is_some() || !slot.is_free() {
+        let Some(next) = next else { return false };
+        if !slot.is_free() || self.lent_client() == Some(next) {
             return false;
         }
-        let Some(mut sample) = self.loan(traces) else {
+        if self.lent.is_some() {
+            if !slot.reclaim() {
+                return false;
+            }
+            // the slot no longer points into it: it may go back to its publisher
+            self.lent = None;
+        }
+        let Some(mut sample) = self.loan(next, outlets) else {
             return false;
         };
         // SAFETY: the sample is kept in `self.lent` and not touched until the slot gives the
-        // buffer back (`send`, or `reclaim` when this lender is dropped).
+        // buffer back (`send`, `reclaim` above, or when this lender is dropped).
         if unsafe { slot.lend(samples_of(&mut sample)) } {
-            self.lent = Some(sample);
+            self.lent = Some((next, sample));
             true
         } else {
             false
         }
     }
 
-    /// Sends the trace `guard` holds — the lent sample itself if the rollout was written into
-    /// it, else a copy — then lends the next buffer before the slot is given back.
+    /// Sends the trace `guard` holds to its client (the header's `client_id`) — the lent sample
+    /// itself if the rollout was written into a buffer of that client's publisher, else a copy —
+    /// then lends a buffer for `next` (the client whose request runs next) before the slot is
+    /// given back.
     pub fn send(
         &mut self,
         guard: &mut TraceGuard<'_>,
-        traces: &TracePublisher,
+        outlets: &mut TraceOutlets,
+        next: Option<u64>,
     ) -> Result<TraceHeader, IpcError> {
         let (header, samples) = guard.data();
         let n = (header.sample_count as usize).min(samples.len());
@@ -86,40 +110,49 @@ impl<'a> Lender<'a> {
             ..*header
         };
         let sent = if guard.detach_lent() {
-            let mut sample = self.lent.take().ok_or(IpcError::check(
+            let (client, mut sample) = self.lent.take().ok_or(IpcError::check(
                 "send a trace: the slot held a buffer this lender did not lend",
             ))?;
-            *sample.user_header_mut() = h;
-            // SAFETY: the payload was written in full when its chunk was first lent (`loan`)
-            // and since then only with `TraceSample`s; the first `n` are this rollout's.
-            let sample = unsafe { sample.assume_init() };
-            sample.send().map(|_| ()).map_err(ipc_err("send a trace"))
+            if client == h.client_id {
+                *sample.user_header_mut() = h;
+                // SAFETY: the payload was written in full when its chunk was first lent
+                // (`loan`) and since then only with `TraceSample`s; the first `n` are this
+                // rollout's.
+                let sample = unsafe { sample.assume_init() };
+                sample.send().map(|_| ()).map_err(ipc_err("send a trace"))
+            } else {
+                // written into another client's buffer: copied to its own client
+                self.copied += 1;
+                let written = &samples_of(&mut sample)[..n];
+                copy_out(outlets, h, written, Some(client))
+            }
         } else {
             self.copied += 1;
             let (_, samples) = guard.data();
-            traces
-                .loan_slice_uninit(n)
-                .map_err(ipc_err("loan a trace"))
-                .and_then(|s| {
-                    let mut s = s.write_from_slice(&samples[..n]);
-                    *s.user_header_mut() = h;
-                    s.send().map(|_| ()).map_err(ipc_err("send a trace"))
-                })
+            copy_out(outlets, h, &samples[..n], self.lent_client())
         };
         if self.lent.is_none()
             && !self.shared.shutdown.load(Ordering::Acquire)
-            && let Some(mut sample) = self.loan(traces)
+            && let Some(next) = next
+            && let Some(mut sample) = self.loan(next, outlets)
         {
             // SAFETY: as in `lend_to_free_slot`.
             unsafe { guard.lend(samples_of(&mut sample)) };
-            self.lent = Some(sample);
+            self.lent = Some((next, sample));
         }
         sent.map(|()| h)
     }
 
-    /// Loans a sample of [`MAX_TRACE_SAMPLES`]; its chunk is written in full the first time.
-    fn loan(&mut self, traces: &TracePublisher) -> Option<Loaned> {
-        match traces.loan_slice_uninit(MAX_TRACE_SAMPLES) {
+    /// Loans a sample of [`MAX_TRACE_SAMPLES`] from `client`'s publisher; its chunk is written
+    /// in full the first time.
+    fn loan(&mut self, client: u64, outlets: &mut TraceOutlets) -> Option<Loaned> {
+        let loaned = outlets
+            .publisher(client, self.lent_client())
+            .and_then(|p| {
+                p.loan_slice_uninit(MAX_TRACE_SAMPLES)
+                    .map_err(ipc_err("loan a trace sample"))
+            });
+        match loaned {
             Ok(mut sample) => {
                 let chunk = sample.payload().as_ptr() as usize;
                 if !self.prepared.contains(&chunk) {
@@ -143,6 +176,23 @@ impl<'a> Lender<'a> {
             }
         }
     }
+}
+
+/// Sends a copy of `samples` with header `h` on the trace service of `h.client_id`; `keep`: the
+/// client whose publisher must stay open.
+fn copy_out(
+    outlets: &mut TraceOutlets,
+    h: TraceHeader,
+    samples: &[TraceSample],
+    keep: Option<u64>,
+) -> Result<(), IpcError> {
+    let publisher = outlets.publisher(h.client_id, keep)?;
+    let s = publisher
+        .loan_slice_uninit(samples.len())
+        .map_err(ipc_err("loan a trace"))?;
+    let mut s = s.write_from_slice(samples);
+    *s.user_header_mut() = h;
+    s.send().map(|_| ()).map_err(ipc_err("send a trace"))
 }
 
 /// The payload of a loaned trace sample as samples.
