@@ -1,0 +1,381 @@
+#!/usr/bin/env python3
+"""Two hosts on one machine (issue 10, item 6): a robot PC and a workstation as two iceoryx2
+domains (each its own config/iceoryx2.toml with its own prefix and root-path, every process
+started with cwd = its domain), joined by scripts/scarleth-link over tls/127.0.0.1:PORT.
+
+Tests, each printed as `ok NAME` or `FAILED NAME: why`, then `N passed, M failed` (exit 0 iff
+none failed). Lines starting with `#` are measurements and context, not verdicts.
+
+  eval-same-as-local   learner eval in the workstation domain = in the robot domain (every
+                       metric, bit for bit), and it ran on the robot's daemon (its counter)
+  session-305          a vertical-jump session through the link completes, every rollout on the
+                       robot's daemon, with the final cost of the same session run locally
+  refused-<peer>       a workstation tunnel with a certificate of another CA, with none, or
+                       over plain tcp: its learner sees no daemon, the daemon's counters stay
+  operator-not-bridged `rt-daemon ctl status|reset|enable` in the workstation domain find no
+                       daemon (exit 2) while it runs, and the daemon applied no command
+
+Env: RT_DAEMON, LEARNER (default REPO/target/debug/…), IOX2_LINK_TUNNEL (scarleth-link's).
+"""
+
+import argparse
+import json
+import os
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCRIPTS = os.path.join(REPO, "scripts")
+
+
+def binary(env, name):
+    path = os.environ.get(env, os.path.join(REPO, "target", "debug", name))
+    if not (os.path.isfile(path) and os.access(path, os.X_OK)):
+        sys.exit(
+            f"two-host-test: {path} not found: build it (cargo build -p rt-daemon -p learner) "
+            f"or set {env}=PATH"
+        )
+    return path
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Run:
+    """The temp dir, the children, the verdicts; everything is removed on exit."""
+
+    def __init__(self, args):
+        self.args = args
+        self.rt = binary("RT_DAEMON", "rt-daemon")
+        self.learner = binary("LEARNER", "learner")
+        self.tmp = tempfile.mkdtemp(prefix="two-host-test.")
+        self.children = []
+        self.passed = 0
+        self.failed = 0
+        self.robot = f"th{os.getpid() % 100000}"
+        self.tag = f"{os.getpid() % 100000}"
+
+    # --- bookkeeping -------------------------------------------------------------------
+    def ok(self, name):
+        self.passed += 1
+        print(f"ok {name}", flush=True)
+
+    def fail(self, name, why):
+        self.failed += 1
+        print(f"FAILED {name}: {why}", flush=True)
+
+    def check(self, name, fn):
+        try:
+            why = fn()
+        except Exception as e:  # a test's own error is its failure, not the runner's
+            why = f"{type(e).__name__}: {e}"
+        if why:
+            self.fail(name, why)
+        else:
+            self.ok(name)
+
+    def cleanup(self):
+        for p in reversed(self.children):
+            if p.poll() is None:
+                try:
+                    os.killpg(p.pid, signal.SIGTERM)
+                except ProcessLookupError:
+                    pass
+        deadline = time.monotonic() + 3
+        for p in self.children:
+            try:
+                p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+        # the domains' shared memory: their prefixes are ours alone
+        for f in os.listdir("/dev/shm"):
+            if any(f.startswith(self.prefix(d)) for d in self.domains()):
+                try:
+                    os.unlink(os.path.join("/dev/shm", f))
+                except OSError:
+                    pass
+        if self.args.keep:
+            print(f"# kept {self.tmp}")
+        else:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+
+    # --- domains and processes ---------------------------------------------------------
+    def domains(self):
+        return ["robot", "workstation", "other-ca", "no-cert", "plain-tcp"]
+
+    def prefix(self, domain):
+        return f"th{self.tag}{domain[:2]}_"
+
+    def domain(self, name, kind):
+        """DIR/config/iceoryx2.toml: [global] of its own and deploy/link's defaults."""
+        d = os.path.join(self.tmp, name)
+        os.makedirs(os.path.join(d, "config"), exist_ok=True)
+        with open(os.path.join(REPO, "deploy", "link", f"iceoryx2-{kind}.toml")) as f:
+            defaults = f.read()
+        with open(os.path.join(d, "config", "iceoryx2.toml"), "w") as f:
+            f.write(f'[global]\nprefix = "{self.prefix(name)}"\nroot-path = "{d}/iox2/"\n\n')
+            f.write(defaults)
+        return d
+
+    def spawn(self, argv, cwd, log):
+        out = open(os.path.join(self.tmp, log), "w")
+        p = subprocess.Popen(
+            argv, cwd=cwd, stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+        self.children.append(p)
+        return p
+
+    def run(self, argv, cwd, timeout):
+        t0 = time.monotonic()
+        r = subprocess.run(argv, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+        return r, time.monotonic() - t0
+
+    def status(self):
+        """The daemon's status (robot domain), None when it does not answer."""
+        r, _ = self.run(
+            [self.rt, "ctl", "--robot", self.robot, "--json", "status"], self.robot_dir, 10
+        )
+        return json.loads(r.stdout) if r.returncode == 0 else None
+
+    def counters(self):
+        s = self.status()
+        if s is None:
+            raise RuntimeError("the robot's daemon does not answer ctl status")
+        return {k: s[k] for k in ("rollouts", "rejected", "commands_applied")}
+
+    def link(self, role, domain, certs, name=None, log=None):
+        argv = [os.path.join(SCRIPTS, "scarleth-link"), role, "--robot", self.robot,
+                "--certs", certs, "--iceoryx2-dir", domain,
+                "--runtime-dir", os.path.join(self.tmp, "run-" + os.path.basename(domain)),
+                "--schema-version", str(self.schema), "--wake", self.args.wake,
+                "--poll", str(self.args.poll)]
+        if role == "robot":
+            argv += ["--listen", self.endpoint, "--client", "ws1"]
+        else:
+            argv += ["--connect", self.endpoint, "--name", name]
+        return self.spawn(argv, domain, log or f"link-{os.path.basename(domain)}.log")
+
+    def eval(self, domain, timeout_s=10):
+        return self.run(
+            [self.learner, "eval", "--task", "vertical-jump", "--robot", self.robot, "--json",
+             "--timeout-s", str(timeout_s)], domain, timeout_s + 30)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--wake", default="events", help="scarleth-link --wake (events, reactive, poll)")
+    ap.add_argument("--poll", type=int, default=1, help="scarleth-link --poll MS")
+    ap.add_argument("--busy", type=int, default=0, help="busy loops beside the session")
+    ap.add_argument("--keep", action="store_true", help="keep the temp dir (logs)")
+    args = ap.parse_args()
+    r = Run(args)
+
+    def on_signal(signum, _frame):
+        r.cleanup()
+        sys.exit(128 + signum)
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    try:
+        body(r)
+    finally:
+        r.cleanup()
+    print(f"{r.passed} passed, {r.failed} failed", flush=True)
+    sys.exit(0 if r.failed == 0 else 1)
+
+
+def body(r):
+    r.robot_dir = r.domain("robot", "robot")
+    ws = r.domain("workstation", "workstation")
+    certs = os.path.join(r.tmp, "certs")
+    other = os.path.join(r.tmp, "other-certs")
+    for d in (certs, other):
+        subprocess.run([os.path.join(SCRIPTS, "make-link-certs"), d, "--robot-host", "127.0.0.1",
+                        "--client", "ws1"], check=True, stdout=subprocess.DEVNULL)
+    r.endpoint = f"tls/127.0.0.1:{free_port()}"
+
+    # The robot: its daemon (freerun: the 305 rollouts take seconds, not 6 minutes; the
+    # simulator is the same), then its link, as the units order them.
+    r.spawn([r.rt, "run", "--robot", r.robot, "--clock", "freerun"], r.robot_dir, "daemon.log")
+    deadline = time.monotonic() + 20
+    status = None
+    while status is None and time.monotonic() < deadline:
+        status = r.status()
+        if status is None:
+            time.sleep(0.2)
+    if status is None:
+        r.fail("daemon-up", "no status from the robot's daemon within 20 s")
+        return
+    # The allowlist's schema version, read from the daemon; it must be scarleth-link's default
+    # (what the unit runs with) and shm-schema's (the source, when we are in the repo).
+    r.schema = status["schema_version"]
+
+    def schema_agrees():
+        with open(os.path.join(SCRIPTS, "scarleth-link")) as f:
+            script = int(re.search(r"^SCHEMA_VERSION=(\d+)$", f.read(), re.M).group(1))
+        src = os.path.join(REPO, "shm-schema", "src", "lib.rs")
+        source = None
+        if os.path.exists(src):
+            with open(src) as f:
+                source = int(re.search(r"pub const SCHEMA_VERSION: u32 = (\d+);", f.read()).group(1))
+        if script != r.schema or source not in (None, r.schema):
+            return f"daemon {r.schema}, scarleth-link {script}, shm-schema {source}"
+        return None
+
+    r.check("schema-version", schema_agrees)
+    # the tunnel binary, built here when missing (scarleth-link prints its progress)
+    subprocess.run([os.path.join(SCRIPTS, "scarleth-link"), "robot", "--robot", r.robot,
+                    "--listen", r.endpoint, "--certs", certs, "--client", "ws1",
+                    "--write-config", os.path.join(r.tmp, "probe.json5")],
+                   check=True, stdout=subprocess.DEVNULL)
+    r.link("robot", r.robot_dir, certs)
+    r.link("workstation", ws, certs, name="ws1")
+
+    # Wait for the link: the first eval on the workstation that answers (discovery).
+    t0 = time.monotonic()
+    first = None
+    while time.monotonic() - t0 < 20:
+        res, _ = r.eval(ws, timeout_s=5)
+        if res.returncode == 0:
+            first = time.monotonic() - t0
+            break
+        time.sleep(0.2)
+    if first is None:
+        r.fail("link-up", f"no eval through the link within 20 s: {res.stderr.strip()[-300:]}")
+        return
+    print(f"# link up: the first remote eval answered {first:.2f} s after the tunnels started")
+
+    def eval_same():
+        before = r.counters()
+        remote, t_remote = r.eval(ws)
+        mid = r.counters()
+        local, t_local = r.eval(r.robot_dir)
+        if remote.returncode != 0:
+            return f"remote eval exit {remote.returncode}: {remote.stderr.strip()[-300:]}"
+        if local.returncode != 0:
+            return f"local eval exit {local.returncode}: {local.stderr.strip()[-300:]}"
+        if mid["rollouts"] - before["rollouts"] != 1:
+            return f"the robot's daemon ran {mid['rollouts'] - before['rollouts']} rollouts for the remote eval, not 1"
+        a, b = json.loads(remote.stdout), json.loads(local.stdout)
+        if a != b:
+            diff = [k for k in a if a.get(k) != b.get(k)]
+            return f"remote and local differ in {diff}"
+        print(f"# eval wall time: remote {t_remote * 1e3:.0f} ms, local {t_local * 1e3:.0f} ms "
+              f"(jump_height_m {a['jump_height_m']!r} both)")
+        return None
+
+    r.check("eval-same-as-local", eval_same)
+
+    def session():
+        busy = [r.spawn(["sh", "-c", "while :; do :; done"], r.tmp, f"busy{i}.log")
+                for i in range(r.args.busy)]
+        before = r.counters()
+        out = os.path.join(r.tmp, "session-remote")
+        res, t_remote = r.run([r.learner, "vertical-jump", "--robot", r.robot, "--out", out,
+                               "--json"], ws, 600)
+        after = r.counters()
+        for p in busy:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+        if res.returncode != 0:
+            return f"exit {res.returncode}: {res.stderr.strip()[-300:]}"
+        remote = json.loads(res.stdout)
+        ran = after["rollouts"] - before["rollouts"]
+        res, t_local = r.run([r.learner, "vertical-jump", "--robot", r.robot, "--out",
+                              os.path.join(r.tmp, "session-local"), "--json"], r.robot_dir, 600)
+        ran_local = r.counters()["rollouts"] - after["rollouts"]
+        if res.returncode != 0:
+            return f"local session exit {res.returncode}: {res.stderr.strip()[-300:]}"
+        local = json.loads(res.stdout)
+        # the same session locally runs as many (its learning rollouts and its evaluations)
+        if ran != ran_local or ran < remote["rollouts"]:
+            return (f"the robot's daemon ran {ran} rollouts for the remote session, {ran_local} "
+                    f"for the local one ({remote['rollouts']} learning rollouts)")
+        print(f"# session of {remote['rollouts']} rollouts ({ran} on the daemon){f' beside {r.args.busy} busy loops' if r.args.busy else ''}: "
+              f"remote {t_remote:.2f} s (wall_s {remote['wall_s']:.2f}), local {t_local:.2f} s "
+              f"(wall_s {local['wall_s']:.2f}); {(remote['wall_s'] - local['wall_s']) / remote['rollouts'] * 1e3:.1f} ms more per rollout")
+        if remote["final"] != local["final"]:
+            return f"final metrics differ: remote {remote['final']}, local {local['final']}"
+        return None
+
+    r.check("session-305", session)
+
+    # Peers the robot must refuse: each in a domain of its own, with the workstation's defaults.
+    def refused(kind):
+        d = r.domain(kind, "workstation")
+        if kind == "other-ca":
+            link = r.link("workstation", d, other, name="ws1", log=f"link-{kind}.log")
+        else:
+            cfg = os.path.join(r.tmp, f"{kind}.json5")
+            cmd = subprocess.run(
+                [os.path.join(SCRIPTS, "scarleth-link"), "workstation", "--robot", r.robot,
+                 "--connect", r.endpoint, "--certs", certs, "--name", "ws1",
+                 "--schema-version", str(r.schema), "--wake", r.args.wake,
+                 "--poll", str(r.args.poll), "--write-config", cfg],
+                check=True, capture_output=True, text=True).stdout.split()
+            with open(cfg) as f:
+                text = f.read()
+            if kind == "no-cert":
+                # TLS that trusts the robot's CA but shows no certificate of its own
+                text = re.sub(r"connect_certificate: \"[^\"]*\", connect_private_key: \"[^\"]*\",", "", text)
+                text = text.replace("enable_mtls: true", "enable_mtls: false")
+            else:
+                text = text.replace('protocols: ["tls"]', 'protocols: ["tcp"]')
+                text = text.replace(f'"{r.endpoint}"', '"' + r.endpoint.replace("tls/", "tcp/") + '"')
+            with open(cfg, "w") as f:
+                f.write(text)
+            link = r.spawn([os.path.expanduser(a) for a in cmd if a], d, f"link-{kind}.log")
+        time.sleep(1.0)  # its connection attempts are under way
+        before = r.counters()
+        res, _ = r.eval(d, timeout_s=3)
+        after = r.counters()
+        os.killpg(link.pid, signal.SIGTERM)
+        link.wait()
+        if res.returncode == 0:
+            return f"its learner got a rollout: {res.stdout.strip()[:200]}"
+        if "no daemon answers" not in res.stderr:
+            return f"its learner failed otherwise than by seeing no daemon: {res.stderr.strip()[-300:]}"
+        if before != after:
+            return f"the daemon's counters moved: {before} -> {after}"
+        return None
+
+    for kind in ("other-ca", "no-cert", "plain-tcp"):
+        r.check(f"refused-{kind}", lambda kind=kind: refused(kind))
+
+    def operator():
+        before = r.counters()
+        for cmd in ("status", "reset", "enable"):
+            res, _ = r.run([r.rt, "ctl", "--robot", r.robot, "--timeout-ms", "1000", cmd], ws, 30)
+            if res.returncode != 2:
+                return f"ctl {cmd} in the workstation domain: exit {res.returncode}, not 2 (no daemon): {(res.stdout + res.stderr).strip()[-200:]}"
+        after = r.counters()
+        if before["commands_applied"] != after["commands_applied"]:
+            return f"the daemon applied commands: {before} -> {after}"
+        if r.status() is None:
+            return "the daemon does not answer on the robot PC (the test needs it running)"
+        return None
+
+    r.check("operator-not-bridged", operator)
+
+    # The shared memory a workstation's mirrors reserve with deploy/link's defaults.
+    size = 0
+    for f in os.listdir("/dev/shm"):
+        if f.startswith(r.prefix("workstation")):
+            st = os.stat(os.path.join("/dev/shm", f))
+            size += st.st_blocks * 512
+    print(f"# workstation domain: {size / 2**20:.1f} MiB of /dev/shm in use")
+
+
+if __name__ == "__main__":
+    main()
