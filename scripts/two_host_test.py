@@ -149,9 +149,21 @@ class Run:
         return json.loads(r.stdout) if r.returncode == 0 else None
 
     def counters(self):
-        s = self.status()
-        if s is None:
+        """The daemon's counters once settled: from the second status it publishes after this
+        call (a status is published every period and at once on a change of mode, so the one
+        at hand may predate the last rollout's count)."""
+        first = self.status()
+        if first is None:
             raise RuntimeError("the robot's daemon does not answer ctl status")
+        fresh, s = 0, first
+        deadline = time.monotonic() + 10
+        while fresh < 2:
+            if time.monotonic() > deadline:
+                raise RuntimeError("the daemon's status does not advance")
+            time.sleep(0.05)
+            n = self.status()
+            if n is not None and n["uptime_s"] > s["uptime_s"]:
+                fresh, s = fresh + 1, n
         return {k: s[k] for k in ("rollouts", "rejected", "commands_applied")}
 
     def link(self, role, domain, certs, name=None, log=None):
