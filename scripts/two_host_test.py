@@ -186,7 +186,7 @@ class Run:
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--wake", default="events", help="scarleth-link --wake (events, reactive, poll)")
+    ap.add_argument("--wake", default="reactive", help="scarleth-link --wake (events, reactive, poll)")
     ap.add_argument("--poll", type=int, default=1, help="scarleth-link --poll MS")
     ap.add_argument("--busy", type=int, default=0, help="busy loops beside the session")
     ap.add_argument("--keep", action="store_true", help="keep the temp dir (logs)")
