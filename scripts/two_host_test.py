@@ -35,7 +35,8 @@ SCRIPTS = os.path.join(REPO, "scripts")
 
 
 def binary(env, name):
-    path = os.environ.get(env, os.path.join(REPO, "target", "debug", name))
+    # absolute: every process runs with its domain as cwd
+    path = os.path.abspath(os.environ.get(env, os.path.join(REPO, "target", "debug", name)))
     if not (os.path.isfile(path) and os.access(path, os.X_OK)):
         sys.exit(
             f"two-host-test: {path} not found: build it (cargo build -p rt-daemon -p learner) "

@@ -344,6 +344,26 @@ impl DaemonClient {
         Ok(id)
     }
 
+    /// Sends `request` exactly as given — its id, client id and send time are not replaced —
+    /// and returns its id, without waiting: for tests and tools that check how the daemon
+    /// treats such requests (a retransmission, an old one). Its trace comes on this client's
+    /// service only if it names this client ([`DaemonClient::client_id`]).
+    pub fn send_as_is(&mut self, request: RolloutRequest) -> Result<u64, ClientError> {
+        self.requests
+            .send_copy(request)
+            .map_err(ipc_err("send a request"))?;
+        self.wake_daemon
+            .notify()
+            .map_err(ipc_err("wake the daemon"))?;
+        self.journal.record("sent", request.request_id, "");
+        Ok(request.request_id)
+    }
+
+    /// The current time as a request's `sent_unix_ns` carries it (`CLOCK_REALTIME`, ns).
+    pub fn now_unix_ns() -> u64 {
+        unix_now_ns()
+    }
+
     /// Waits up to `timeout` for the trace of request `id` and hands it to `f` in shared
     /// memory; traces of other requests that come first (another client's, or an earlier one
     /// of ours nobody waits for) are skipped.

@@ -31,8 +31,8 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use shm_schema::ipc::{IpcError, Services, ipc_err};
 use shm_schema::{
-    Command, CommandKind, Mode, ModeReason, Outcome, Rejection, SCHEMA_VERSION,
-    Status, TraceHeader, ValidRequest,
+    Command, CommandKind, Mode, ModeReason, Outcome, Rejection, SCHEMA_VERSION, Status,
+    TraceHeader, ValidRequest,
 };
 use std::collections::VecDeque;
 use std::sync::atomic::Ordering;
@@ -380,7 +380,14 @@ pub fn io_loop(
             for q in queue.drain(..).chain(shared.mailbox.take()) {
                 rejected += 1;
                 let keep = lender.lent_client();
-                publish_rejection(&mut outlets, keep, q.client_id, q.request_id, q.task as u32, r);
+                publish_rejection(
+                    &mut outlets,
+                    keep,
+                    q.client_id,
+                    q.request_id,
+                    q.task as u32,
+                    r,
+                );
             }
         }
 
@@ -452,7 +459,14 @@ pub fn io_loop(
                 rejected += 1;
                 let keep = lender.lent_client();
                 let why = not_ready();
-                publish_rejection(&mut outlets, keep, r.client_id, r.request_id, r.task as u32, why);
+                publish_rejection(
+                    &mut outlets,
+                    keep,
+                    r.client_id,
+                    r.request_id,
+                    r.task as u32,
+                    why,
+                );
             }
         }
 
@@ -608,7 +622,14 @@ pub fn io_loop(
     // whatever still waits is answered, not dropped
     for r in queue.drain(..).chain(shared.mailbox.take()) {
         let keep = lender.lent_client();
-        publish_rejection(&mut outlets, keep, r.client_id, r.request_id, r.task as u32, not_ready());
+        publish_rejection(
+            &mut outlets,
+            keep,
+            r.client_id,
+            r.request_id,
+            r.task as u32,
+            not_ready(),
+        );
     }
     Ok(())
 }

@@ -146,12 +146,10 @@ impl<'a> Lender<'a> {
     /// Loans a sample of [`MAX_TRACE_SAMPLES`] from `client`'s publisher; its chunk is written
     /// in full the first time.
     fn loan(&mut self, client: u64, outlets: &mut TraceOutlets) -> Option<Loaned> {
-        let loaned = outlets
-            .publisher(client, self.lent_client())
-            .and_then(|p| {
-                p.loan_slice_uninit(MAX_TRACE_SAMPLES)
-                    .map_err(ipc_err("loan a trace sample"))
-            });
+        let loaned = outlets.publisher(client, self.lent_client()).and_then(|p| {
+            p.loan_slice_uninit(MAX_TRACE_SAMPLES)
+                .map_err(ipc_err("loan a trace sample"))
+        });
         match loaned {
             Ok(mut sample) => {
                 let chunk = sample.payload().as_ptr() as usize;
