@@ -154,14 +154,16 @@ impl From<IpcError> for OpenExistingError {
 /// Opens a service, or creates it too when `create`.
 ///
 /// An existing service is opened with `$open` — the types and the pattern only, no settings
-/// required — and only a missing one is created, with `$full`, our settings. So a process of
+/// required — and only a missing one is created, with `$full`, our settings; with `$exact`
+/// (the daemon) an existing one must offer at least our settings. So a process of
 /// ours can use a service another side created with other settings: a link tunnel's mirror of
 /// the daemon's service on a workstation is created with that host's iceoryx2 defaults
 /// (`[defaults.publish-subscribe]` / `[defaults.event]`), not with ours
 /// (`deploy/link/README.md`). Both builders are evaluated afresh for each attempt.
 macro_rules! open {
-    ($full:expr, $open:expr, $create:expr, $what:literal, $not_found:path, $exists:path) => {{
-        match $open.open() {
+    ($full:expr, $open:expr, $create:expr, $exact:expr, $what:literal, $not_found:path, $exists:path) => {{
+        let opened = if $exact { $full.open() } else { $open.open() };
+        match opened {
             Ok(s) => Ok(s),
             Err($not_found) if $create => match $full.create() {
                 Ok(s) => Ok(s),
@@ -176,9 +178,27 @@ macro_rules! open {
 }
 
 impl Services {
-    /// Opens (or creates) every service of `robot`.
+    /// Opens (or creates) every service of `robot`, as a client: an existing service is
+    /// taken with whatever settings it has (a link tunnel's mirror on a workstation).
     pub fn open(node: &Node<ipc::Service>, robot: &str) -> Result<Self, IpcError> {
-        match Self::open_with(node, robot, true) {
+        Self::open_or_create(node, robot, false)
+    }
+
+    /// As [`Services::open`], for the daemon: an existing service must offer at least the
+    /// daemon's settings (queue depths, subscriber slots for every client and operator, the
+    /// status history), or the daemon does not start — a mirror a link tunnel made on the robot
+    /// PC before the daemon ran has the host's iceoryx2 defaults, not these
+    /// (`deploy/link/iceoryx2-robot.toml`).
+    pub fn open_for_daemon(node: &Node<ipc::Service>, robot: &str) -> Result<Self, IpcError> {
+        Self::open_or_create(node, robot, true)
+    }
+
+    fn open_or_create(
+        node: &Node<ipc::Service>,
+        robot: &str,
+        exact: bool,
+    ) -> Result<Self, IpcError> {
+        match Self::open_with(node, robot, true, exact) {
             Ok(s) => Ok(s),
             Err(OpenExistingError::Ipc(e)) => Err(e),
             Err(OpenExistingError::NotFound) => Err(IpcError::check(
@@ -191,6 +211,7 @@ impl Services {
         node: &Node<ipc::Service>,
         robot: &str,
         create: bool,
+        exact: bool,
     ) -> Result<Self, OpenExistingError> {
         use iceoryx2::service::builder::event::EventCreateError as EC;
         use iceoryx2::service::builder::event::EventOpenError as E;
@@ -209,11 +230,12 @@ impl Services {
             node.service_builder(&request_name)
                 .publish_subscribe::<RolloutRequest>(),
             create,
+            exact,
             "open the rollout-request service",
             P::DoesNotExist,
             C::AlreadyExists
         )?;
-        let status = status_service(node, robot, create)?;
+        let status = status_service(node, robot, create, exact)?;
         let command_name = name(robot, Service::Command)?;
         let command = open!(
             node.service_builder(&command_name)
@@ -225,6 +247,7 @@ impl Services {
             node.service_builder(&command_name)
                 .publish_subscribe::<Command>(),
             create,
+            exact,
             "open the command service",
             P::DoesNotExist,
             C::AlreadyExists
@@ -239,6 +262,7 @@ impl Services {
                 .max_listeners(2),
             node.service_builder(&daemon_wake_name).event(),
             create,
+            exact,
             "open the daemon-wake event",
             E::DoesNotExist,
             EC::AlreadyExists
@@ -251,6 +275,7 @@ impl Services {
                 .max_listeners(MAX_CLIENTS),
             node.service_builder(&client_wake_name).event(),
             create,
+            exact,
             "open the client-wake event",
             E::DoesNotExist,
             EC::AlreadyExists
@@ -297,6 +322,7 @@ pub fn trace_service(
                 .history_size(0),
             typed(),
             true,
+            false,
             "open a client's rollout-trace service",
             P::DoesNotExist,
             C::AlreadyExists
@@ -313,6 +339,7 @@ fn status_service(
     node: &Node<ipc::Service>,
     robot: &str,
     create: bool,
+    exact: bool,
 ) -> Result<publish_subscribe::PortFactory<ipc::Service, Status, ()>, OpenExistingError> {
     use iceoryx2::service::builder::publish_subscribe::PublishSubscribeCreateError as C;
     use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError as P;
@@ -327,6 +354,7 @@ fn status_service(
             .history_size(1),
         node.service_builder(&n).publish_subscribe::<Status>(),
         create,
+        exact,
         "open the status service",
         P::DoesNotExist,
         C::AlreadyExists
@@ -356,6 +384,7 @@ fn operator_service(
             .publish_subscribe::<Command>()
             .max_subscribers(1),
         create,
+        false,
         "open the operator service",
         P::DoesNotExist,
         C::AlreadyExists
@@ -378,6 +407,7 @@ fn operator_wake_service(
             .max_listeners(1),
         node.service_builder(&n).event(),
         create,
+        false,
         "open the operator-wake event",
         E::DoesNotExist,
         EC::AlreadyExists
@@ -403,7 +433,7 @@ impl OperatorServices {
         robot: &str,
     ) -> Result<Self, OpenExistingError> {
         Ok(Self {
-            status: status_service(node, robot, false)?,
+            status: status_service(node, robot, false, false)?,
             operator: operator_service(node, robot, false)?,
             operator_wake: operator_wake_service(node, robot, false)?,
         })

@@ -155,3 +155,46 @@ fn sigterm_stops_the_daemon_cleanly() {
         .expect("it exits on SIGTERM");
     assert!(status.success(), "exit status {status:?}");
 }
+
+/// A robot's services made first by someone else with smaller settings — as a link tunnel's
+/// mirror with the robot PC's iceoryx2 defaults (`deploy/link/iceoryx2-robot.toml`): the
+/// daemon does not start on them, and says what to do. (A client takes them as they are.)
+#[test]
+fn the_daemon_refuses_services_made_with_smaller_settings() {
+    use iceoryx2::prelude::*;
+    let robot = unique_robot("mirror");
+    let node = shm_schema::ipc::node("test-mirror-maker").expect("a node");
+    let name = shm_schema::service_name(&robot, shm_schema::Service::RolloutRequest)
+        .expect("a name");
+    // what a tunnel's mirror with the robot defaults looks like: 2 publishers, 2
+    // subscribers, a queue of 2
+    let _mirror = node
+        .service_builder(&ServiceName::new(name.as_str()).expect("valid"))
+        .publish_subscribe::<shm_schema::RolloutRequest>()
+        .max_publishers(2)
+        .max_subscribers(2)
+        .subscriber_max_buffer_size(2)
+        .history_size(0)
+        .create()
+        .expect("created");
+    let out = std::process::Command::new(tests::bin("rt-daemon"))
+        .args([
+            "run",
+            "--backend",
+            "sim",
+            "--clock",
+            "freerun",
+            "--robot",
+            &robot,
+        ])
+        .output()
+        .expect("runs");
+    assert!(!out.status.success(), "the daemon started on a mirror");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("exist with other settings") && err.contains("start the daemon, then the link"),
+        "{err}"
+    );
+    // a client opens them as they are
+    learner::client::DaemonClient::connect(&robot).expect("a client takes the mirror");
+}

@@ -188,6 +188,13 @@ pub enum IoError {
         #[source]
         source: SubscriberCreateError,
     },
+    /// The robot's services exist with settings below the daemon's: made by another side
+    /// first, e.g. a link tunnel's mirror with the host's iceoryx2 defaults, or a daemon of
+    /// another build.
+    #[error(
+        "the robot's iceoryx2 services exist with other settings than the daemon's (made first by a link tunnel or another build?): stop the link (scarleth-link@ROBOT), start the daemon, then the link (deploy/README.md)"
+    )]
+    Services(#[source] IpcError),
     /// Any other iceoryx2 failure.
     #[error("iceoryx2")]
     Ipc(#[from] IpcError),
@@ -207,7 +214,33 @@ pub fn io_loop(
         ));
     }
     let node = shm_schema::ipc::node(&shm_schema::ipc::daemon_node_name(&settings.robot))?;
-    let services = Services::open(&node, &settings.robot)?;
+    let services = Services::open_for_daemon(&node, &settings.robot).map_err(|e| {
+        use iceoryx2::service::builder::event::EventOpenError as E;
+        use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError as P;
+        let settings_below_ours = matches!(
+            e.cause::<P>(),
+            Some(
+                P::DoesNotSupportRequestedAmountOfPublishers
+                    | P::DoesNotSupportRequestedAmountOfSubscribers
+                    | P::DoesNotSupportRequestedMinBufferSize
+                    | P::DoesNotSupportRequestedMinHistorySize
+                    | P::DoesNotSupportRequestedMinSubscriberBorrowedSamples
+                    | P::DoesNotSupportRequestedAmountOfNodes
+            )
+        ) || matches!(
+            e.cause::<E>(),
+            Some(
+                E::DoesNotSupportRequestedAmountOfNotifiers
+                    | E::DoesNotSupportRequestedAmountOfListeners
+                    | E::DoesNotSupportRequestedAmountOfNodes
+            )
+        );
+        if settings_below_ours {
+            IoError::Services(e)
+        } else {
+            IoError::Ipc(e)
+        }
+    })?;
     let operator = services
         .operator
         .subscriber_builder()
