@@ -14,6 +14,14 @@ none failed). Lines starting with `#` are measurements and context, not verdicts
                        over plain tcp: its learner sees no daemon, the daemon's counters stay
   operator-not-bridged `rt-daemon ctl status|reset|enable` in the workstation domain find no
                        daemon (exit 2) while it runs, and the daemon applied no command
+  two-learners         a local and a remote learner on one robot at once, each a full
+                       vertical-jump session (≥ 300 rollouts), two busy loops beside them: both
+                       complete with the single session's result (each client receives only
+                       its own traces: none lost)
+  link-cut-resume      the workstation's link killed mid-session: the learner says the daemon
+                       stopped answering within its silence limit (a few s, not its 60 s
+                       trace deadline); the link restarted, `--resume` ends with the
+                       uninterrupted session's result (no update lost or run twice)
 
 Env: RT_DAEMON, LEARNER (default REPO/target/debug/…), IOX2_LINK_TUNNEL (scarleth-link's).
 """
@@ -252,8 +260,9 @@ def body(r):
                     "--listen", r.endpoint, "--certs", certs, "--client", "ws1",
                     "--write-config", os.path.join(r.tmp, "probe.json5")],
                    check=True, stdout=subprocess.DEVNULL)
+    r.single_final = None
     r.link("robot", r.robot_dir, certs)
-    r.link("workstation", ws, certs, name="ws1")
+    ws_link = r.link("workstation", ws, certs, name="ws1")
 
     # Wait for the link: the first eval on the workstation that answers (discovery).
     t0 = time.monotonic()
@@ -320,9 +329,101 @@ def body(r):
               f"(wall_s {local['wall_s']:.2f}); {(remote['wall_s'] - local['wall_s']) / remote['rollouts'] * 1e3:.1f} ms more per rollout")
         if remote["final"] != local["final"]:
             return f"final metrics differ: remote {remote['final']}, local {local['final']}"
+        r.single_final = local["final"]
         return None
 
     r.check("session-305", session)
+
+    def two_learners():
+        busy = [r.spawn(["sh", "-c", "while :; do :; done"], r.tmp, f"busy2-{i}.log")
+                for i in range(2)]
+        runs = []
+        for side, d in (("local", r.robot_dir), ("remote", ws)):
+            out = os.path.join(r.tmp, f"two-{side}")
+            log = open(os.path.join(r.tmp, f"two-{side}.err"), "w")
+            p = subprocess.Popen([r.learner, "vertical-jump", "--robot", r.robot, "--out", out,
+                                  "--json"], cwd=d, stdin=subprocess.DEVNULL,
+                                 stdout=subprocess.PIPE, stderr=log, text=True)
+            runs.append((side, p, log))
+        results = {}
+        t0 = time.monotonic()
+        for side, p, log in runs:
+            stdout, _ = p.communicate(timeout=900)
+            log.close()
+            if p.returncode != 0:
+                with open(log.name) as f:
+                    results[side] = f"exit {p.returncode}: {f.read().strip()[-300:]}"
+            else:
+                results[side] = json.loads(stdout)
+        wall = time.monotonic() - t0
+        for p in busy:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+        for side, v in results.items():
+            if isinstance(v, str):
+                return f"the {side} learner failed: {v}"
+        if results["local"]["final"] != results["remote"]["final"]:
+            return "the two sessions (the same session) ended differently"
+        if r.single_final is not None and results["local"]["final"] != r.single_final:
+            return "the sessions ended otherwise than the single session"
+        print(f"# two learners (one local, one remote, {results['local']['rollouts']} + "
+              f"{results['remote']['rollouts']} rollouts, two busy loops): both complete in "
+              f"{wall:.1f} s")
+        return None
+
+    r.check("two-learners", two_learners)
+
+    def link_cut():
+        nonlocal ws_link
+        out = os.path.join(r.tmp, "cut")
+        err = open(os.path.join(r.tmp, "cut.err"), "w+")
+        p = subprocess.Popen([r.learner, "vertical-jump", "--robot", r.robot, "--out", out,
+                              "--json", "--timeout-s", "60"], cwd=ws, stdin=subprocess.DEVNULL,
+                             stdout=subprocess.DEVNULL, stderr=err)
+        # cut once the run has a checkpoint with some updates in it
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and p.poll() is None:
+            if os.path.exists(os.path.join(out, "session-0", "checkpoint.json")):
+                break
+            time.sleep(0.05)
+        time.sleep(0.5)
+        if p.poll() is not None:
+            return "the session ended before the cut (make it longer)"
+        os.killpg(ws_link.pid, signal.SIGKILL)
+        ws_link.wait()
+        t_cut = time.monotonic()
+        try:
+            p.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            return "the learner still waits 30 s after the link was cut"
+        said = time.monotonic() - t_cut
+        err.seek(0)
+        message = err.read().strip()
+        if p.returncode == 0:
+            return "the learner finished although the link was cut"
+        if "stopped answering" not in message and "no trace" not in message:
+            return f"the learner did not say the daemon stopped answering: {message[-300:]}"
+        print(f"# link cut: the learner said so after {said:.1f} s: {message.splitlines()[-1][:160]}")
+        ws_link = r.link("workstation", ws, certs, name="ws1", log="link-workstation-2.log")
+        deadline = time.monotonic() + 30
+        while True:
+            res, _ = r.eval(ws, timeout_s=5)
+            if res.returncode == 0:
+                break
+            if time.monotonic() > deadline:
+                return f"the link did not come back: {res.stderr.strip()[-200:]}"
+            time.sleep(0.2)
+        res, _ = r.run([r.learner, "vertical-jump", "--robot", r.robot, "--resume", out,
+                        "--json"], ws, 600)
+        if res.returncode != 0:
+            return f"--resume exit {res.returncode}: {res.stderr.strip()[-300:]}"
+        resumed = json.loads(res.stdout)
+        if r.single_final is not None and resumed["final"] != r.single_final:
+            return "the resumed session ended otherwise than the uninterrupted one"
+        return None
+
+    r.check("link-cut-resume", link_cut)
 
     # Peers the robot must refuse: each in a domain of its own, with the workstation's defaults.
     def refused(kind):
