@@ -112,6 +112,12 @@ pub enum ClientError {
     Schema(SchemaError),
 }
 
+/// After a wake-up that found no trace, how long a client looks again at short intervals
+/// (a link tunnel carries events apart from samples: the event may come first).
+const RECHECK_FOR: Duration = Duration::from_millis(20);
+/// … and how often.
+const RECHECK_POLL: Duration = Duration::from_micros(250);
+
 /// `CLOCK_MONOTONIC`, ns (a command's send time, for the daemon's latency figures).
 fn monotonic_ns() -> u64 {
     let mut ts = libc::timespec {
@@ -401,8 +407,14 @@ impl DaemonClient {
         f: impl FnOnce(&TraceHeader, Outcome, Option<Rejection>, &[TraceSample]) -> R,
     ) -> Result<R, ClientError> {
         let start = Instant::now();
+        // after a wake-up that found no trace, look again every RECHECK_POLL for RECHECK_FOR:
+        // through a link tunnel the wake event travels apart from the trace and can come first
+        let mut recheck_until: Option<Instant> = None;
+        let mut woke = false;
         loop {
+            let mut found = false;
             while let Some(s) = self.traces.receive().map_err(ipc_err("receive a trace"))? {
+                found = true;
                 let h = *s.user_header();
                 if h.request_id != id || h.client_id != self.client_id {
                     continue;
@@ -435,9 +447,20 @@ impl DaemonClient {
                     waited,
                 });
             }
-            let _ = self
-                .woken
-                .timed_wait(|_| {}, Duration::from_millis(5).min(timeout - waited));
+            if woke && !found {
+                recheck_until = Some(Instant::now() + RECHECK_FOR);
+            }
+            woke = false;
+            if recheck_until.is_some_and(|t| Instant::now() < t) {
+                let _ = self.woken.try_wait(|_| woke = true);
+                std::thread::sleep(RECHECK_POLL.min(timeout - waited));
+            } else {
+                recheck_until = None;
+                let _ = self.woken.timed_wait(
+                    |_| woke = true,
+                    Duration::from_millis(5).min(timeout - waited),
+                );
+            }
         }
     }
 }

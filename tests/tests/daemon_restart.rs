@@ -164,8 +164,8 @@ fn the_daemon_refuses_services_made_with_smaller_settings() {
     use iceoryx2::prelude::*;
     let robot = unique_robot("mirror");
     let node = shm_schema::ipc::node("test-mirror-maker").expect("a node");
-    let name = shm_schema::service_name(&robot, shm_schema::Service::RolloutRequest)
-        .expect("a name");
+    let name =
+        shm_schema::service_name(&robot, shm_schema::Service::RolloutRequest).expect("a name");
     // what a tunnel's mirror with the robot defaults looks like: 2 publishers, 2
     // subscribers, a queue of 2
     let _mirror = node
@@ -192,7 +192,8 @@ fn the_daemon_refuses_services_made_with_smaller_settings() {
     assert!(!out.status.success(), "the daemon started on a mirror");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("exist with other settings") && err.contains("start the daemon, then the link"),
+        err.contains("exist with other settings")
+            && err.contains("start the daemon, then the link"),
         "{err}"
     );
     // a client opens them as they are

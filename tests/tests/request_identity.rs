@@ -89,8 +89,12 @@ fn two_clients_on_one_robot_lose_no_trace_under_load() {
         .collect();
     assert_ne!(results[0].0, results[1].0, "two clients, two ids");
     assert!(results.iter().all(|&(_, n)| n == ROLLOUTS), "{results:?}");
+    // the count of a status published after the last rollout (one comes every 100 ms)
     let mut c = daemon.client();
-    let status = c.status().expect("a status").expect("the daemon answers");
+    std::thread::sleep(Duration::from_millis(250));
+    let status = c
+        .wait_for_daemon(Duration::from_secs(2))
+        .expect("a fresh status");
     assert_eq!(status.rollouts, 2 * ROLLOUTS as u64);
 }
 

@@ -65,6 +65,12 @@ pub struct IoSettings {
     pub max_request_age: Option<Duration>,
 }
 
+/// After a wake-up that found no request or command, how long the I/O thread looks again at
+/// short intervals (a link tunnel carries the wake event apart from the sample)…
+const RECHECK_FOR: Duration = Duration::from_millis(20);
+/// … and how often.
+const RECHECK_POLL: Duration = Duration::from_micros(250);
+
 /// Requests remembered to recognise a retransmission (the same client and request id again).
 const RECENT_REQUESTS: usize = 256;
 
@@ -356,6 +362,7 @@ pub fn io_loop(
 
     ready();
     let mut first = true;
+    let mut recheck_until: Option<Instant> = None;
     loop {
         let rt_done = shared.rt_done.load(Ordering::Acquire);
         if shared.shutdown.load(Ordering::Acquire) && rt_done && !shared.trace.is_ready() {
@@ -369,19 +376,28 @@ pub fn io_loop(
             || shared.mailbox.is_full()
             || !queue.is_empty()
             || !shared.trace.is_free();
+        let mut woke = false;
         if shared.trace.is_ready() || shared.shutdown.load(Ordering::Acquire) {
             // no wait
         } else if busy {
             std::thread::park_timeout(settings.busy_poll);
             drain_wakes();
+        } else if recheck_until.is_some_and(|t| Instant::now() < t) {
+            std::thread::park_timeout(RECHECK_POLL);
+            drain_wakes();
         } else if !first {
+            recheck_until = None;
             let _ = waitset.wait_and_process_once_with_timeout(
-                |_| CallbackProgression::Continue,
+                |_| {
+                    woke = true;
+                    CallbackProgression::Continue
+                },
                 Duration::from_millis(10),
             );
             drain_wakes();
         }
         first = false;
+        let mut received = false;
 
         // the operator's first: an e-stop there is taken before a client's flood is read
         let mut stopped = false;
@@ -425,6 +441,7 @@ pub fn io_loop(
         }
 
         while let Ok(Some(sample)) = requests.receive() {
+            received = true;
             let r = *sample.payload();
             drop(sample);
             if r.client_id == 0 {
@@ -486,6 +503,12 @@ pub fn io_loop(
             }
         }
 
+        // a wake-up with nothing behind it (yet): through a link tunnel the event travels apart
+        // from the request and can come first, so look again soon
+        if woke && !received && !raised {
+            recheck_until = Some(Instant::now() + RECHECK_FOR);
+        }
+
         // a faulted or stopped daemon runs nothing that was waiting
         if matches!(shared.mode(), Mode::Fault | Mode::Stopped) {
             for r in queue.drain(..).chain(shared.mailbox.take()) {
@@ -531,6 +554,12 @@ pub fn io_loop(
             queue.pop_front();
             shared.wake_rt();
         }
+
+        // the publishers of clients that are gone (their memory and descriptors go with them)
+        let lent = lender.lent_client();
+        outlets.close_unused(|c| {
+            Some(c) == lent || Some(c) == posted || queue.iter().any(|q| q.client_id == c)
+        });
 
         if let Some(mut guard) = shared.trace.begin_read() {
             let next = next_client(&queue, posted);

@@ -4,8 +4,10 @@
 //! client's service like any other.
 //!
 //! The I/O thread opens a client's service and publisher when the first request of that client
-//! arrives (never the RT thread), and keeps the [`MAX_OUTLETS`] most recently used; the least
-//! recently used one that no rollout writes into goes when another client comes. A publisher
+//! arrives (never the RT thread), and closes it once the client is gone (no subscriber left on
+//! its service: it exited, or it was killed and its resources were cleaned up) unless a request
+//! of that client waits or runs; at most [`MAX_OUTLETS`] are open, the least recently used
+//! one that no rollout writes into goes when another client comes. A publisher
 //! loans samples for the longest trace (shm-schema's `TRACE_PORTS` says how much memory that
 //! is per client).
 
@@ -81,5 +83,12 @@ impl<'n> TraceOutlets<'n> {
             used: Instant::now(),
         });
         Ok(&self.open.last().expect("just pushed").publisher)
+    }
+
+    /// Closes the publishers of clients that are gone (no subscriber on their service), except
+    /// those `keep` names (a request of theirs waits or runs, or a lent sample is theirs).
+    pub fn close_unused(&mut self, keep: impl Fn(u64) -> bool) {
+        self.open
+            .retain(|o| keep(o.client) || o._service.dynamic_config().number_of_subscribers() > 0);
     }
 }
