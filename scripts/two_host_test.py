@@ -22,6 +22,11 @@ none failed). Lines starting with `#` are measurements and context, not verdicts
                        stopped answering within its silence limit (a few s, not its 60 s
                        trace deadline); the link restarted, `--resume` ends with the
                        uninterrupted session's result (no update lost or run twice)
+  netns-cut-resume     (root) the two tunnels in two network namespaces joined by a veth pair
+                       (addresses inside them only); the workstation's end of the cable pulled
+                       mid-session (link down): the learner says so within its silence limit;
+                       the cable back, the tunnels reconnect by themselves and `--resume` ends
+                       with the uninterrupted result
 
 Env: RT_DAEMON, LEARNER (default REPO/target/debug/…), IOX2_LINK_TUNNEL (scarleth-link's).
 """
@@ -106,6 +111,8 @@ class Run:
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait()
+        for ns in getattr(self, "netns", []):
+            subprocess.run(["ip", "netns", "del", ns], capture_output=True)
         # the domains' shared memory: their prefixes are ours alone
         for f in os.listdir("/dev/shm"):
             if any(f.startswith(self.prefix(d)) for d in self.domains()):
@@ -425,6 +432,101 @@ def body(r):
 
     r.check("link-cut-resume", link_cut)
 
+    def netns_cut():
+        if os.geteuid() != 0:
+            return "needs root (network namespaces); not run"
+        # the loopback links go: one tunnel per side and domain
+        for p in list(r.children):
+            if p.args and os.path.basename(str(p.args[0])) == "scarleth-link" and p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
+                p.wait()
+        rns, wns = f"th{r.tag}r", f"th{r.tag}w"
+        net = 200 + int(r.tag) % 50
+        rip, wip = f"10.{net}.77.1", f"10.{net}.77.2"
+        veth_r, veth_w = f"thr{r.tag}"[:15], f"thw{r.tag}"[:15]
+        r.netns = [rns, wns]
+        for cmd in (["ip", "netns", "add", rns], ["ip", "netns", "add", wns],
+                    ["ip", "link", "add", veth_r, "type", "veth", "peer", "name", veth_w],
+                    ["ip", "link", "set", veth_r, "netns", rns],
+                    ["ip", "link", "set", veth_w, "netns", wns],
+                    ["ip", "-n", rns, "addr", "add", f"{rip}/30", "dev", veth_r],
+                    ["ip", "-n", wns, "addr", "add", f"{wip}/30", "dev", veth_w],
+                    ["ip", "-n", rns, "link", "set", veth_r, "up"],
+                    ["ip", "-n", wns, "link", "set", veth_w, "up"],
+                    ["ip", "-n", rns, "link", "set", "lo", "up"],
+                    ["ip", "-n", wns, "link", "set", "lo", "up"]):
+            subprocess.run(cmd, check=True, capture_output=True)
+        ns_certs = os.path.join(r.tmp, "certs-netns")
+        subprocess.run([os.path.join(SCRIPTS, "make-link-certs"), ns_certs, "--robot-host", rip,
+                        "--client", "ws1"], check=True, stdout=subprocess.DEVNULL)
+        endpoint = f"tls/{rip}:7447"
+        common = ["--robot", r.robot, "--certs", ns_certs, "--schema-version", str(r.schema),
+                  "--wake", r.args.wake, "--poll", str(r.args.poll)]
+        link = os.path.join(SCRIPTS, "scarleth-link")
+        r.spawn(["ip", "netns", "exec", rns, link, "robot", *common, "--listen", endpoint,
+                 "--client", "ws1", "--iceoryx2-dir", r.robot_dir,
+                 "--runtime-dir", os.path.join(r.tmp, "run-ns-robot")], r.robot_dir,
+                "link-netns-robot.log")
+        r.spawn(["ip", "netns", "exec", wns, link, "workstation", *common, "--connect", endpoint,
+                 "--name", "ws1", "--iceoryx2-dir", ws,
+                 "--runtime-dir", os.path.join(r.tmp, "run-ns-ws")], ws, "link-netns-ws.log")
+
+        def link_answers(within):
+            deadline = time.monotonic() + within
+            while True:
+                res, _ = r.eval(ws, timeout_s=5)
+                if res.returncode == 0:
+                    return None
+                if time.monotonic() > deadline:
+                    return res.stderr.strip()[-200:]
+                time.sleep(0.2)
+
+        why = link_answers(30)
+        if why:
+            return f"no eval through the namespaces' link: {why}"
+        out = os.path.join(r.tmp, "netns-cut")
+        err = open(os.path.join(r.tmp, "netns-cut.err"), "w+")
+        p = subprocess.Popen([r.learner, "vertical-jump", "--robot", r.robot, "--out", out,
+                              "--json", "--timeout-s", "60"], cwd=ws, stdin=subprocess.DEVNULL,
+                             stdout=subprocess.DEVNULL, stderr=err)
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and p.poll() is None:
+            if os.path.exists(os.path.join(out, "session-0", "checkpoint.json")):
+                break
+            time.sleep(0.05)
+        time.sleep(0.5)
+        if p.poll() is not None:
+            return "the session ended before the cut"
+        subprocess.run(["ip", "-n", wns, "link", "set", veth_w, "down"], check=True)
+        t_cut = time.monotonic()
+        try:
+            p.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            return "the learner still waits 30 s after the cable was pulled"
+        said = time.monotonic() - t_cut
+        err.seek(0)
+        message = err.read().strip()
+        if p.returncode == 0:
+            return "the learner finished although the cable was pulled"
+        if "stopped answering" not in message and "no trace" not in message:
+            return f"the learner did not say the daemon stopped answering: {message[-300:]}"
+        subprocess.run(["ip", "-n", wns, "link", "set", veth_w, "up"], check=True)
+        t_up = time.monotonic()
+        why = link_answers(60)
+        if why:
+            return f"the tunnels did not reconnect within 60 s of the cable's return: {why}"
+        back = time.monotonic() - t_up
+        print(f"# cable pulled: the learner said so after {said:.1f} s; the link answered again "
+              f"{back:.1f} s after the cable was back (the tunnels reconnect by themselves)")
+        res, _ = r.run([r.learner, "vertical-jump", "--robot", r.robot, "--resume", out,
+                        "--json"], ws, 600)
+        if res.returncode != 0:
+            return f"--resume exit {res.returncode}: {res.stderr.strip()[-300:]}"
+        if r.single_final is not None and json.loads(res.stdout)["final"] != r.single_final:
+            return "the resumed session ended otherwise than the uninterrupted one"
+        return None
+
     # Peers the robot must refuse: each in a domain of its own, with the workstation's defaults.
     def refused(kind):
         d = r.domain(kind, "workstation")
@@ -481,6 +583,7 @@ def body(r):
         return None
 
     r.check("operator-not-bridged", operator)
+    r.check("netns-cut-resume", netns_cut)
 
     # The shared memory a workstation's mirrors reserve with deploy/link's defaults.
     size = 0
