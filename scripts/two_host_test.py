@@ -22,6 +22,10 @@ none failed). Lines starting with `#` are measurements and context, not verdicts
                        stopped answering within its silence limit (a few s, not its 60 s
                        trace deadline); the link restarted, `--resume` ends with the
                        uninterrupted session's result (no update lost or run twice)
+  netem-session        (with --netem SPEC, root) the namespaces' link below with netem SPEC on
+                       both ends of the cable (e.g. "delay 2ms 1ms loss 1%"; this host's kernel
+                       has no sch_netem: tests/tests/vcan_link_netem.rs runs it in the QEMU
+                       guest): an eval and a short session through it give the local results
   netns-cut-resume     (root) the two tunnels in two network namespaces joined by a veth pair
                        (addresses inside them only); the workstation's end of the cable pulled
                        mid-session (link down): the learner says so within its silence limit;
@@ -88,6 +92,8 @@ class Run:
         print(f"FAILED {name}: {why}", flush=True)
 
     def check(self, name, fn):
+        if self.args.only and name not in self.args.only.split(","):
+            return
         try:
             why = fn()
         except Exception as e:  # a test's own error is its failure, not the runner's
@@ -206,6 +212,10 @@ def main():
     ap.add_argument("--poll", type=int, default=1, help="scarleth-link --poll MS")
     ap.add_argument("--busy", type=int, default=0, help="busy loops beside the session")
     ap.add_argument("--keep", action="store_true", help="keep the temp dir (logs)")
+    ap.add_argument("--netem", help='netem on the namespaces\' cable, e.g. "delay 2ms 1ms loss 1%%"')
+    ap.add_argument("--link-timeout", type=float, default=20,
+                    help="longest wait for the link to come up, s (20; more under QEMU's TCG)")
+    ap.add_argument("--only", help="run only these tests (comma-separated names; setup always)")
     args = ap.parse_args()
     r = Run(args)
 
@@ -274,14 +284,14 @@ def body(r):
     # Wait for the link: the first eval on the workstation that answers (discovery).
     t0 = time.monotonic()
     first = None
-    while time.monotonic() - t0 < 20:
+    while time.monotonic() - t0 < r.args.link_timeout:
         res, _ = r.eval(ws, timeout_s=5)
         if res.returncode == 0:
             first = time.monotonic() - t0
             break
         time.sleep(0.2)
     if first is None:
-        r.fail("link-up", f"no eval through the link within 20 s: {res.stderr.strip()[-300:]}")
+        r.fail("link-up", f"no eval through the link within {r.args.link_timeout} s: {res.stderr.strip()[-300:]}")
         return
     print(f"# link up: the first remote eval answered {first:.2f} s after the tunnels started")
 
@@ -432,9 +442,13 @@ def body(r):
 
     r.check("link-cut-resume", link_cut)
 
-    def netns_cut():
-        if os.geteuid() != 0:
-            return "needs root (network namespaces); not run"
+    netns_state = {}
+
+    def netns_link():
+        """The tunnels in two network namespaces joined by a veth pair (made once); the
+        loopback links go first (one tunnel per side and domain)."""
+        if netns_state:
+            return netns_state
         # the loopback links go: one tunnel per side and domain
         for p in list(r.children):
             if p.args and os.path.basename(str(p.args[0])) == "scarleth-link" and p.poll() is None:
@@ -481,7 +495,53 @@ def body(r):
                     return res.stderr.strip()[-200:]
                 time.sleep(0.2)
 
-        why = link_answers(30)
+        if r.args.netem:
+            for ns, dev in ((rns, veth_r), (wns, veth_w)):
+                subprocess.run(["ip", "netns", "exec", ns, "tc", "qdisc", "add", "dev", dev,
+                                "root", "netem", *r.args.netem.split()], check=True,
+                               capture_output=True)
+        netns_state.update(wns=wns, veth_w=veth_w, link_answers=link_answers)
+        return netns_state
+
+    def netem_session():
+        if not r.args.netem:
+            return None
+        if os.geteuid() != 0:
+            return "needs root (network namespaces); not run"
+        st = netns_link()
+        why = st["link_answers"](120)
+        if why:
+            return f"no eval through the netem link: {why}"
+        remote, t_remote = r.eval(ws, timeout_s=60)
+        local, t_local = r.eval(r.robot_dir, timeout_s=60)
+        if remote.returncode != 0 or local.returncode != 0:
+            return f"eval failed: {remote.stderr.strip()[-200:]} {local.stderr.strip()[-200:]}"
+        if json.loads(remote.stdout) != json.loads(local.stdout):
+            return "the eval through the netem link differs from the local one"
+        short = ["--updates", "3", "--rollouts", "5", "--reuse", "2", "--json"]
+        res_r, t_r = r.run([r.learner, "vertical-jump", "--robot", r.robot, "--out",
+                            os.path.join(r.tmp, "netem-remote"), "--timeout-s", "60", *short],
+                           ws, 900)
+        res_l, t_l = r.run([r.learner, "vertical-jump", "--robot", r.robot, "--out",
+                            os.path.join(r.tmp, "netem-local"), *short], r.robot_dir, 900)
+        if res_r.returncode != 0:
+            return f"the session through the netem link failed: {res_r.stderr.strip()[-300:]}"
+        if res_l.returncode != 0:
+            return f"the local session failed: {res_l.stderr.strip()[-300:]}"
+        a, b = json.loads(res_r.stdout), json.loads(res_l.stdout)
+        if a["final"] != b["final"] or a["rollouts"] != b["rollouts"]:
+            return "the session through the netem link ended otherwise than the local one"
+        print(f"# netem {r.args.netem!r} on both ends: eval {t_remote * 1e3:.0f} ms (local "
+              f"{t_local * 1e3:.0f} ms); a {a['rollouts']}-rollout session {t_r:.1f} s (local "
+              f"{t_l:.1f} s), the same result")
+        return None
+
+    def netns_cut():
+        if os.geteuid() != 0:
+            return "needs root (network namespaces); not run"
+        st = netns_link()
+        wns, veth_w, link_answers = st["wns"], st["veth_w"], st["link_answers"]
+        why = link_answers(120 if r.args.netem else 30)
         if why:
             return f"no eval through the namespaces' link: {why}"
         out = os.path.join(r.tmp, "netns-cut")
@@ -583,6 +643,8 @@ def body(r):
         return None
 
     r.check("operator-not-bridged", operator)
+    if r.args.netem:
+        r.check("netem-session", netem_session)
     r.check("netns-cut-resume", netns_cut)
 
     # The shared memory a workstation's mirrors reserve with deploy/link's defaults.
