@@ -5,6 +5,9 @@
 //! the learner's work, reported apart (`cost_pass_mean_us`), and inside the rollouts per second. Prints one JSON line. Run with `scripts/bench-rollouts` (release build).
 //!
 //!   rollout_throughput [--task vertical-jump|long-jump|hop] [--rollouts N] [--robot NAME]
+//!
+//! With `--robot NAME` it measures that robot's running daemon (also one reached through a
+//! link); without, it starts a freerun daemon of its own.
 
 use learner::client::DaemonClient;
 use learner::policy_file::{PolicyFile, task_from_name};
@@ -24,16 +27,20 @@ fn main() -> anyhow::Result<()> {
     let task = task_from_name(arg(&args, "--task").unwrap_or("vertical-jump"))
         .ok_or_else(|| anyhow::anyhow!("unknown --task"))?;
     let n: usize = arg(&args, "--rollouts").unwrap_or("300").parse()?;
-    let robot = arg(&args, "--robot")
-        .map(String::from)
+    // with --robot, that robot's daemon (on this PC or through a link: scripts/bench-remote),
+    // never a simulated one in its place; without, a freerun daemon of its own
+    let given = arg(&args, "--robot").map(String::from);
+    let robot = given
+        .clone()
         .unwrap_or_else(|| format!("bench{}", std::process::id()));
     let mut client = DaemonClient::connect(&robot)?;
-    let _daemon = if client.wait_for_daemon(Duration::from_millis(300)).is_err() {
+    let _daemon = if given.is_some() {
+        client.wait_for_daemon(Duration::from_secs(10))?;
+        None
+    } else {
         let d = SpawnedDaemon::start(&robot, None)?;
         client.wait_for_daemon(Duration::from_secs(15))?;
         Some(d)
-    } else {
-        None
     };
     let params = PolicyFile::initial(task).parameters;
     for _ in 0..10 {
