@@ -167,6 +167,9 @@ pub struct DaemonClient {
     _services: Services,
     _traces_service: TraceService,
     client_id: u64,
+    /// The daemon runs on another host (reached through a link): its traces are asked for at
+    /// their own length ([`RolloutRequest::COMPACT_TRACE`]). Known at the first request.
+    remote: Option<bool>,
     requests: Publisher<ipc::Service, RolloutRequest, ()>,
     commands: Publisher<ipc::Service, Command, ()>,
     traces: Subscriber<ipc::Service, [TraceSample], TraceHeader>,
@@ -226,6 +229,7 @@ impl DaemonClient {
             _services: services,
             _traces_service: traces_service,
             client_id,
+            remote: None,
             requests,
             commands,
             traces,
@@ -339,6 +343,14 @@ impl DaemonClient {
         request.request_id = self.next_request_id();
         request.client_id = self.client_id;
         request.sent_unix_ns = unix_now_ns();
+        // no daemon's node on this host, yet its status comes: through a link
+        let robot = &self.robot;
+        if *self
+            .remote
+            .get_or_insert_with(|| shm_schema::ipc::daemon_alive(robot) == Some(false))
+        {
+            request.flags |= RolloutRequest::COMPACT_TRACE;
+        }
         let id = request.request_id;
         self.requests
             .send_copy(request)

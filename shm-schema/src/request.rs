@@ -153,6 +153,10 @@ pub struct RolloutRequest {
     /// request older than its configured age ([`RejectReason::Stale`]), e.g. one that sat in a
     /// link's queue while the link was down (hosts' clocks must be synchronised for that).
     pub sent_unix_ns: u64,
+    /// [`RolloutRequest::COMPACT_TRACE`] or 0; other bits are refused.
+    pub flags: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
     /// Policy parameters; entries past `param_count` are ignored.
     pub params: [f64; MAX_PARAMS],
     /// Task settings.
@@ -186,6 +190,8 @@ pub enum RejectReason {
     /// The request is older than the daemon accepts, or from the future: its sender's clock
     /// and the daemon's differ by more than that (detail: |age| in ms, saturating).
     Stale = 9,
+    /// A flag bit this schema does not know (detail: the flags).
+    UnknownFlags = 10,
 }
 
 impl RejectReason {
@@ -202,6 +208,7 @@ impl RejectReason {
             7 => RejectReason::NotReady,
             8 => RejectReason::NoClient,
             9 => RejectReason::Stale,
+            10 => RejectReason::UnknownFlags,
             _ => return None,
         })
     }
@@ -298,6 +305,7 @@ impl core::fmt::Display for Rejection {
                 None => write!(f, "the daemon is not ready (faulted, stopped or busy)"),
             },
             RejectReason::NoClient => write!(f, "the request names no client (client_id 0)"),
+            RejectReason::UnknownFlags => write!(f, "unknown request flags {d:#x}"),
             RejectReason::Stale => write!(
                 f,
                 "the request arrived {d} ms from when it was sent, more than the daemon accepts (a link that held it, or the hosts' clocks differ: synchronise them, e.g. with chrony)"
@@ -319,6 +327,8 @@ pub struct ValidRequest {
     pub client_id: u64,
     /// When it was sent, ns since the Unix epoch (the sender's clock).
     pub sent_unix_ns: u64,
+    /// The request's flags ([`RolloutRequest::COMPACT_TRACE`]).
+    pub flags: u32,
     /// The parameters (`task.parameter_count()` of them, then zeros).
     pub params: [f64; MAX_PARAMS],
     /// The settings.
@@ -333,6 +343,15 @@ impl ValidRequest {
 }
 
 impl RolloutRequest {
+    /// Flag: send the trace as long as the rollout, not in the whole buffer the daemon wrote it
+    /// into (a buffer for the longest trace, 2.5 MB, of which a jump fills 0.3 MB). A client
+    /// whose daemon runs on another host sets it: a link tunnel carries the whole buffer, so the
+    /// daemon's copy of the rollout's samples into one of their size (tens of µs) saves the
+    /// network milliseconds; on one host the trace goes out without a copy.
+    pub const COMPACT_TRACE: u32 = 1;
+    /// The flags this schema knows.
+    pub const KNOWN_FLAGS: u32 = Self::COMPACT_TRACE;
+
     /// A request for `task` with `params` and the task's default settings. Parameters beyond
     /// [`MAX_PARAMS`] are dropped (and the count then fails validation on the daemon's side).
     pub fn new(task: Task, request_id: u64, params: &[f64]) -> Self {
@@ -348,6 +367,8 @@ impl RolloutRequest {
             noise_seed: 0,
             client_id: 0,
             sent_unix_ns: 0,
+            flags: 0,
+            reserved: 0,
             params: p,
             settings: TaskSettings::for_task(task),
         }
@@ -359,6 +380,9 @@ impl RolloutRequest {
         let reject = |reason, detail| Err(Rejection { reason, detail });
         if self.schema_version != SCHEMA_VERSION {
             return reject(RejectReason::SchemaVersion, self.schema_version);
+        }
+        if self.flags & !Self::KNOWN_FLAGS != 0 {
+            return reject(RejectReason::UnknownFlags, self.flags);
         }
         let Some(task) = Task::from_code(self.task) else {
             return reject(RejectReason::UnknownTask, self.task);
@@ -422,6 +446,7 @@ impl RolloutRequest {
             noise_seed: self.noise_seed,
             client_id: self.client_id,
             sent_unix_ns: self.sent_unix_ns,
+            flags: self.flags,
             params,
             settings: *s,
         })
@@ -433,7 +458,7 @@ fn within(v: f64, (lo, hi): (f64, f64)) -> bool {
 }
 
 const _: () = assert!(core::mem::size_of::<TaskSettings>() == 40);
-const _: () = assert!(core::mem::size_of::<RolloutRequest>() == 40 + 8 * MAX_PARAMS + 40);
+const _: () = assert!(core::mem::size_of::<RolloutRequest>() == 48 + 8 * MAX_PARAMS + 40);
 
 #[cfg(test)]
 mod tests {
@@ -478,6 +503,20 @@ mod tests {
 
     #[test]
     fn each_bad_field_is_rejected_with_its_reason() {
+        let mut r = jump();
+        r.flags = RolloutRequest::COMPACT_TRACE;
+        assert_eq!(
+            r.validate().map(|v| v.flags),
+            Ok(RolloutRequest::COMPACT_TRACE)
+        );
+        r.flags = 0b110;
+        assert_eq!(
+            r.validate().map(|_| ()),
+            Err(Rejection {
+                reason: RejectReason::UnknownFlags,
+                detail: 0b110
+            })
+        );
         let mut r = jump();
         r.schema_version = SCHEMA_VERSION + 1;
         assert_eq!(

@@ -61,8 +61,9 @@ pub struct TraceHeader {
     pub dt_s: f64,
     /// The task code of the request.
     pub task: u32,
-    /// Reserved, zero.
-    pub reserved: u32,
+    /// The request's flags, echoed (`RolloutRequest::COMPACT_TRACE`: the slice is the
+    /// rollout's length).
+    pub request_flags: u32,
     /// Wall time the RT thread spent on the rollout, from its start to its last tick, ns
     /// (in freerun: the rollout's compute; the rest of a round trip is IPC).
     pub rollout_wall_ns: u64,
@@ -83,7 +84,7 @@ impl Default for TraceHeader {
             sample_count: 0,
             dt_s: 1e-3,
             task: 0,
-            reserved: 0,
+            request_flags: 0,
             rollout_wall_ns: 0,
             client_id: 0,
         }

@@ -307,6 +307,7 @@ pub fn rt_loop<B: Backend>(
             *h = TraceHeader {
                 request_id: req.request_id,
                 client_id: req.client_id,
+                request_flags: req.flags,
                 task: req.task as u32,
                 // the start time for now; `finish` turns it into the duration
                 rollout_wall_ns: rtsys::now_ns(),

@@ -113,7 +113,8 @@ impl<'a> Lender<'a> {
             let (client, mut sample) = self.lent.take().ok_or(IpcError::check(
                 "send a trace: the slot held a buffer this lender did not lend",
             ))?;
-            if client == h.client_id {
+            let compact = h.request_flags & shm_schema::RolloutRequest::COMPACT_TRACE != 0;
+            if client == h.client_id && !compact {
                 *sample.user_header_mut() = h;
                 // SAFETY: the payload was written in full when its chunk was first lent
                 // (`loan`) and since then only with `TraceSample`s; the first `n` are this
@@ -121,8 +122,12 @@ impl<'a> Lender<'a> {
                 let sample = unsafe { sample.assume_init() };
                 sample.send().map(|_| ()).map_err(ipc_err("send a trace"))
             } else {
-                // written into another client's buffer: copied to its own client
-                self.copied += 1;
+                // asked for at its own length (a client on another host), or written into
+                // another client's buffer: a copy to its client (only the latter counts: the
+                // rollout was to go out without one)
+                if !compact {
+                    self.copied += 1;
+                }
                 let written = &samples_of(&mut sample)[..n];
                 copy_out(outlets, h, written, Some(client))
             }
