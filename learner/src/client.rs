@@ -112,6 +112,9 @@ pub enum ClientError {
     Schema(SchemaError),
 }
 
+/// How often a client looks again whether its daemon is on another host.
+const REMOTE_RECHECK: Duration = Duration::from_secs(5);
+
 /// After a wake-up that found no trace, how long a client looks again at short intervals
 /// (a link tunnel carries events apart from samples: the event may come first).
 const RECHECK_FOR: Duration = Duration::from_millis(20);
@@ -169,7 +172,7 @@ pub struct DaemonClient {
     client_id: u64,
     /// The daemon runs on another host (reached through a link): its traces are asked for at
     /// their own length ([`RolloutRequest::COMPACT_TRACE`]). Known at the first request.
-    remote: Option<bool>,
+    remote: Option<(bool, Instant)>,
     requests: Publisher<ipc::Service, RolloutRequest, ()>,
     commands: Publisher<ipc::Service, Command, ()>,
     traces: Subscriber<ipc::Service, [TraceSample], TraceHeader>,
@@ -343,12 +346,17 @@ impl DaemonClient {
         request.request_id = self.next_request_id();
         request.client_id = self.client_id;
         request.sent_unix_ns = unix_now_ns();
-        // no daemon's node on this host, yet its status comes: through a link
-        let robot = &self.robot;
-        if *self
+        // no daemon's node on this host, yet its status comes: through a link (looked at
+        // again every REMOTE_RECHECK: a local daemon may have been restarting the first time)
+        if self
             .remote
-            .get_or_insert_with(|| shm_schema::ipc::daemon_alive(robot) == Some(false))
+            .is_none_or(|(_, at)| at.elapsed() > REMOTE_RECHECK)
         {
+            let no_local_daemon = shm_schema::ipc::daemon_alive(&self.robot) == Some(false);
+            let status_comes = self.last_status.is_some();
+            self.remote = Some((no_local_daemon && status_comes, Instant::now()));
+        }
+        if self.remote.is_some_and(|(r, _)| r) {
             request.flags |= RolloutRequest::COMPACT_TRACE;
         }
         let id = request.request_id;

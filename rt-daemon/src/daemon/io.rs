@@ -71,7 +71,9 @@ const RECHECK_FOR: Duration = Duration::from_millis(20);
 /// … and how often.
 const RECHECK_POLL: Duration = Duration::from_micros(250);
 
-/// Requests remembered to recognise a retransmission (the same client and request id again).
+/// Queued requests remembered to recognise a retransmission (the same client and request id
+/// again; a rejected one is judged again). With `rollout.max_request_age_ms = 0` a
+/// retransmission that comes after this many others would run again.
 const RECENT_REQUESTS: usize = 256;
 
 /// `CLOCK_REALTIME`, ns since the Unix epoch (a request's age).
@@ -458,6 +460,8 @@ pub fn io_loop(
             }
             // a retransmission (the same client and id again) runs once: the first one's
             // trace answers it
+            // (only requests that were queued are remembered: a retransmission of a rejected
+            // one is judged, and answered, again)
             let key = (r.client_id, r.request_id);
             if recent.contains(&key) {
                 duplicates += 1;
@@ -467,10 +471,6 @@ pub fn io_loop(
                 ));
                 continue;
             }
-            if recent.len() == RECENT_REQUESTS {
-                recent.pop_front();
-            }
-            recent.push_back(key);
             let age_ms = request_age_ms(r.sent_unix_ns, unix_now_ns());
             let stale = settings
                 .max_request_age
@@ -487,6 +487,10 @@ pub fn io_loop(
                     if matches!(shared.mode(), Mode::Idle | Mode::Running)
                         && queue.len() < MAX_QUEUED =>
                 {
+                    if recent.len() == RECENT_REQUESTS {
+                        recent.pop_front();
+                    }
+                    recent.push_back(key);
                     queue.push_back(valid)
                 }
                 Ok(valid) => {
@@ -571,6 +575,10 @@ pub fn io_loop(
             });
             let request_id = guard.data().0.request_id;
             drop(guard);
+            // the posted request has run: its client no longer needs its publisher kept open
+            if !shared.mailbox.is_full() {
+                posted = None;
+            }
             // the slot is free again: a waiting request can start
             shared.wake_rt();
             if let Err(e) = sent {

@@ -37,10 +37,19 @@ type Loaned = SampleMutUninit<ipc::Service, [MaybeUninit<TraceSample>], TraceHea
 pub struct Lender<'a> {
     shared: &'a Shared,
     lent: Option<(u64, Loaned)>,
-    prepared: Vec<usize>,
-    loan_failed: bool,
+    /// Chunks written in full once, by client and address (a closed client's segment may be
+    /// mapped again at the same address for another client: that one is written again).
+    prepared: Vec<(u64, usize)>,
+    /// The client whose publisher last failed to loan, and when: not tried again for
+    /// [`LOAN_RETRY`] (opening its service may be what fails).
+    loan_failed: Option<(u64, Instant)>,
     copied: u64,
 }
+
+/// How long a client whose loan failed is not asked again.
+const LOAN_RETRY: Duration = Duration::from_secs(1);
+/// Chunks remembered as written before the list starts afresh.
+const MAX_PREPARED: usize = 64;
 
 impl<'a> Lender<'a> {
     /// A lender for the trace slot of `shared`.
@@ -48,8 +57,8 @@ impl<'a> Lender<'a> {
         Self {
             shared,
             lent: None,
-            prepared: Vec::with_capacity(32),
-            loan_failed: false,
+            prepared: Vec::with_capacity(MAX_PREPARED),
+            loan_failed: None,
             copied: 0,
         }
     }
@@ -69,7 +78,17 @@ impl<'a> Lender<'a> {
     /// now.
     pub fn lend_to_free_slot(&mut self, next: Option<u64>, outlets: &mut TraceOutlets) -> bool {
         let slot: &TraceSlot = &self.shared.trace;
-        let Some(next) = next else { return false };
+        let Some(next) = next else {
+            // nothing waits: a buffer lent for a client that is gone goes back, so that its
+            // publisher can close
+            if let Some(c) = self.lent_client()
+                && outlets.is_gone(c)
+                && slot.reclaim()
+            {
+                self.lent = None;
+            }
+            return false;
+        };
         if !slot.is_free() || self.lent_client() == Some(next) {
             return false;
         }
@@ -151,30 +170,39 @@ impl<'a> Lender<'a> {
     /// Loans a sample of [`MAX_TRACE_SAMPLES`] from `client`'s publisher; its chunk is written
     /// in full the first time.
     fn loan(&mut self, client: u64, outlets: &mut TraceOutlets) -> Option<Loaned> {
+        if let Some((c, at)) = self.loan_failed
+            && c == client
+            && at.elapsed() < LOAN_RETRY
+        {
+            return None;
+        }
         let loaned = outlets.publisher(client, self.lent_client()).and_then(|p| {
             p.loan_slice_uninit(MAX_TRACE_SAMPLES)
                 .map_err(ipc_err("loan a trace sample"))
         });
         match loaned {
             Ok(mut sample) => {
-                let chunk = sample.payload().as_ptr() as usize;
+                let chunk = (client, sample.payload().as_ptr() as usize);
                 if !self.prepared.contains(&chunk) {
                     for s in sample.payload_mut() {
                         s.write(TraceSample::default());
                     }
+                    if self.prepared.len() >= MAX_PREPARED {
+                        self.prepared.clear();
+                    }
                     self.prepared.push(chunk);
                 }
-                self.loan_failed = false;
+                self.loan_failed = None;
                 Some(sample)
             }
             Err(e) => {
-                if !self.loan_failed {
+                if self.loan_failed.is_none_or(|(c, _)| c != client) {
                     eprintln!(
-                        "rt-daemon: cannot loan a trace sample to write rollouts into ({e}); \
-                         traces are copied until one can be loaned"
+                        "rt-daemon: cannot loan a trace sample of client {client:016x} to write \
+                         rollouts into ({e:#}); its traces are copied until one can be loaned"
                     );
                 }
-                self.loan_failed = true;
+                self.loan_failed = Some((client, Instant::now()));
                 None
             }
         }

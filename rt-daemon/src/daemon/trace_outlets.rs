@@ -3,8 +3,8 @@
 //! reaches only the client that asked — locally and through a link tunnel, which discovers each
 //! client's service like any other.
 //!
-//! The I/O thread opens a client's service and publisher when the first request of that client
-//! arrives (never the RT thread), and closes it once the client is gone (no subscriber left on
+//! The I/O thread opens a client's service and publisher when it first needs it for that client
+//! (a buffer to lend for its request, a rejection, a trace to copy; never the RT thread), and closes it once the client is gone (no subscriber left on
 //! its service: it exited, or it was killed and its resources were cleaned up) unless a request
 //! of that client waits or runs; at most [`MAX_OUTLETS`] are open, the least recently used
 //! one that no rollout writes into goes when another client comes. A publisher
@@ -83,6 +83,14 @@ impl<'n> TraceOutlets<'n> {
             used: Instant::now(),
         });
         Ok(&self.open.last().expect("just pushed").publisher)
+    }
+
+    /// Whether `client`'s publisher is open and its service has no subscriber left (the client
+    /// exited, or was killed and its resources were cleaned up).
+    pub fn is_gone(&self, client: u64) -> bool {
+        self.open
+            .iter()
+            .any(|o| o.client == client && o._service.dynamic_config().number_of_subscribers() == 0)
     }
 
     /// Closes the publishers of clients that are gone (no subscriber on their service), except
