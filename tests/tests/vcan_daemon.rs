@@ -37,8 +37,16 @@ fn robot_on_the_bus_with(
     (emulator, daemon)
 }
 
+/// `learner eval` of the vertical jump on `robot`'s daemon (never a simulated one in its place:
+/// without `--sim` a daemon that does not answer is an error, so the CAN test cannot pass on a
+/// simulator the learner started).
 fn eval(robot: &str) -> Result<serde_json::Value, String> {
-    let (ok, stdout, stderr) = learner(&[
+    eval_with(robot, &[])
+}
+
+/// As [`eval`], with `extra` arguments (`--sim`: on a simulated daemon the learner starts).
+fn eval_with(robot: &str, extra: &[&str]) -> Result<serde_json::Value, String> {
+    let mut args = vec![
         "eval",
         "--task",
         "vertical-jump",
@@ -47,7 +55,9 @@ fn eval(robot: &str) -> Result<serde_json::Value, String> {
         "--json",
         "--timeout-s",
         "120",
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    let (ok, stdout, stderr) = learner(&args);
     if ok {
         serde_json::from_str(stdout.trim()).map_err(|e| format!("{e}: {stdout}"))
     } else {
@@ -75,7 +85,7 @@ fn a_vertical_jump_over_can_matches_the_simulated_backend() {
     };
     drop(daemon);
     drop(emulator);
-    let sim = eval(&unique_robot("sim")).expect("the simulated backend");
+    let sim = eval_with(&unique_robot("sim"), &["--sim"]).expect("the simulated backend");
     let h = |v: &serde_json::Value| v["jump_height_m"].as_f64().expect("a height");
     let (hc, hs) = (h(&can), h(&sim));
     eprintln!("jump height: CAN {hc:.4} m, simulated backend {hs:.4} m");
