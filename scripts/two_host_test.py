@@ -279,7 +279,7 @@ def body(r):
                    check=True, stdout=subprocess.DEVNULL)
     r.single_final = None
     r.link("robot", r.robot_dir, certs)
-    ws_link = r.link("workstation", ws, certs, name="ws1")
+    ws_link = [r.link("workstation", ws, certs, name="ws1")]
 
     # Wait for the link: the first eval on the workstation that answers (discovery).
     t0 = time.monotonic()
@@ -390,10 +390,14 @@ def body(r):
 
     r.check("two-learners", two_learners)
 
-    def link_cut():
-        nonlocal ws_link
-        out = os.path.join(r.tmp, "cut")
-        err = open(os.path.join(r.tmp, "cut.err"), "w+")
+    def cut_and_resume(tag, cut, restore, link_up_within):
+        """A remote session cut by `cut()` once it has a checkpoint: the learner must say the
+        daemon stopped answering (within 30 s); `restore()`, the link answering within
+        `link_up_within` s, then `--resume` must end with the uninterrupted result. Returns
+        (why it failed or None, seconds until the learner said so, seconds until the link
+        answered again)."""
+        out = os.path.join(r.tmp, tag)
+        err = open(os.path.join(r.tmp, f"{tag}.err"), "w+")
         p = subprocess.Popen([r.learner, "vertical-jump", "--robot", r.robot, "--out", out,
                               "--json", "--timeout-s", "60"], cwd=ws, stdin=subprocess.DEVNULL,
                              stdout=subprocess.DEVNULL, stderr=err)
@@ -405,40 +409,53 @@ def body(r):
             time.sleep(0.05)
         time.sleep(0.5)
         if p.poll() is not None:
-            return "the session ended before the cut (make it longer)"
-        os.killpg(ws_link.pid, signal.SIGKILL)
-        ws_link.wait()
+            return "the session ended before the cut (make it longer)", None, None
+        cut()
         t_cut = time.monotonic()
         try:
             p.wait(timeout=30)
         except subprocess.TimeoutExpired:
             p.kill()
-            return "the learner still waits 30 s after the link was cut"
+            return "the learner still waits 30 s after the cut", None, None
         said = time.monotonic() - t_cut
         err.seek(0)
         message = err.read().strip()
         if p.returncode == 0:
-            return "the learner finished although the link was cut"
+            return "the learner finished although the link was cut", None, None
         if "stopped answering" not in message and "no trace" not in message:
-            return f"the learner did not say the daemon stopped answering: {message[-300:]}"
-        print(f"# link cut: the learner said so after {said:.1f} s: {message.splitlines()[-1][:160]}")
-        ws_link = r.link("workstation", ws, certs, name="ws1", log="link-workstation-2.log")
-        deadline = time.monotonic() + 30
+            return f"the learner did not say the daemon stopped answering: {message[-300:]}", None, None
+        restore()
+        t_up = time.monotonic()
+        deadline = t_up + link_up_within
         while True:
             res, _ = r.eval(ws, timeout_s=5)
             if res.returncode == 0:
                 break
             if time.monotonic() > deadline:
-                return f"the link did not come back: {res.stderr.strip()[-200:]}"
+                return f"the link did not come back within {link_up_within} s: {res.stderr.strip()[-200:]}", None, None
             time.sleep(0.2)
+        back = time.monotonic() - t_up
         res, _ = r.run([r.learner, "vertical-jump", "--robot", r.robot, "--resume", out,
                         "--json"], ws, 600)
         if res.returncode != 0:
-            return f"--resume exit {res.returncode}: {res.stderr.strip()[-300:]}"
-        resumed = json.loads(res.stdout)
-        if r.single_final is not None and resumed["final"] != r.single_final:
-            return "the resumed session ended otherwise than the uninterrupted one"
-        return None
+            return f"--resume exit {res.returncode}: {res.stderr.strip()[-300:]}", None, None
+        if r.single_final is not None and json.loads(res.stdout)["final"] != r.single_final:
+            return "the resumed session ended otherwise than the uninterrupted one", None, None
+        return None, said, back
+
+    def link_cut():
+        def kill():
+            os.killpg(ws_link[0].pid, signal.SIGKILL)
+            ws_link[0].wait()
+
+        def restart():
+            ws_link[0] = r.link("workstation", ws, certs, name="ws1", log="link-workstation-2.log")
+
+        why, said, back = cut_and_resume("cut", kill, restart, 30)
+        if why is None:
+            print(f"# link cut: the learner said so after {said:.1f} s; the restarted link "
+                  f"answered {back:.1f} s later")
+        return why
 
     r.check("link-cut-resume", link_cut)
 
@@ -544,48 +561,16 @@ def body(r):
         why = link_answers(120 if r.args.netem else 30)
         if why:
             return f"no eval through the namespaces' link: {why}"
-        out = os.path.join(r.tmp, "netns-cut")
-        err = open(os.path.join(r.tmp, "netns-cut.err"), "w+")
-        p = subprocess.Popen([r.learner, "vertical-jump", "--robot", r.robot, "--out", out,
-                              "--json", "--timeout-s", "60"], cwd=ws, stdin=subprocess.DEVNULL,
-                             stdout=subprocess.DEVNULL, stderr=err)
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and p.poll() is None:
-            if os.path.exists(os.path.join(out, "session-0", "checkpoint.json")):
-                break
-            time.sleep(0.05)
-        time.sleep(0.5)
-        if p.poll() is not None:
-            return "the session ended before the cut"
-        subprocess.run(["ip", "-n", wns, "link", "set", veth_w, "down"], check=True)
-        t_cut = time.monotonic()
-        try:
-            p.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            return "the learner still waits 30 s after the cable was pulled"
-        said = time.monotonic() - t_cut
-        err.seek(0)
-        message = err.read().strip()
-        if p.returncode == 0:
-            return "the learner finished although the cable was pulled"
-        if "stopped answering" not in message and "no trace" not in message:
-            return f"the learner did not say the daemon stopped answering: {message[-300:]}"
-        subprocess.run(["ip", "-n", wns, "link", "set", veth_w, "up"], check=True)
-        t_up = time.monotonic()
-        why = link_answers(60)
-        if why:
-            return f"the tunnels did not reconnect within 60 s of the cable's return: {why}"
-        back = time.monotonic() - t_up
-        print(f"# cable pulled: the learner said so after {said:.1f} s; the link answered again "
-              f"{back:.1f} s after the cable was back (the tunnels reconnect by themselves)")
-        res, _ = r.run([r.learner, "vertical-jump", "--robot", r.robot, "--resume", out,
-                        "--json"], ws, 600)
-        if res.returncode != 0:
-            return f"--resume exit {res.returncode}: {res.stderr.strip()[-300:]}"
-        if r.single_final is not None and json.loads(res.stdout)["final"] != r.single_final:
-            return "the resumed session ended otherwise than the uninterrupted one"
-        return None
+        def cable(state):
+            return lambda: subprocess.run(["ip", "-n", wns, "link", "set", veth_w, state],
+                                          check=True)
+
+        why, said, back = cut_and_resume("netns-cut", cable("down"), cable("up"), 60)
+        if why is None:
+            print(f"# cable pulled: the learner said so after {said:.1f} s; the link answered "
+                  f"again {back:.1f} s after the cable was back (the tunnels reconnect by "
+                  f"themselves)")
+        return why
 
     # Peers the robot must refuse: each in a domain of its own, with the workstation's defaults.
     def refused(kind):

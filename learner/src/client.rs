@@ -112,9 +112,6 @@ pub enum ClientError {
     Schema(SchemaError),
 }
 
-/// How often a client looks again whether its daemon is on another host.
-const REMOTE_RECHECK: Duration = Duration::from_secs(5);
-
 /// After a wake-up that found no trace, how long a client looks again at short intervals
 /// (a link tunnel carries events apart from samples: the event may come first).
 const RECHECK_FOR: Duration = Duration::from_millis(20);
@@ -346,12 +343,9 @@ impl DaemonClient {
         request.request_id = self.next_request_id();
         request.client_id = self.client_id;
         request.sent_unix_ns = unix_now_ns();
-        // no daemon's node on this host, yet its status comes: through a link (looked at
-        // again every REMOTE_RECHECK: a local daemon may have been restarting the first time)
-        if self
-            .remote
-            .is_none_or(|(_, at)| at.elapsed() > REMOTE_RECHECK)
-        {
+        // no daemon's node on this host, yet its status comes: through a link (decided at the
+        // first request after a status came)
+        if self.remote.is_none() {
             let no_local_daemon = shm_schema::ipc::daemon_alive(&self.robot) == Some(false);
             let status_comes = self.last_status.is_some();
             self.remote = Some((no_local_daemon && status_comes, Instant::now()));

@@ -10,6 +10,7 @@ use crate::spawn::{SpawnError, SpawnedDaemon};
 use crate::tasks::{Evaluation, LearningTask};
 use shm_schema::{Outcome, RolloutRequest, TraceSample};
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
@@ -78,6 +79,9 @@ pub enum PoolError {
     /// A worker thread ended unexpectedly.
     #[error("a rollout worker stopped")]
     WorkerGone,
+    /// Not run: another rollout of the same batch failed first (that error is the batch's).
+    #[error("not run: an earlier rollout of the batch failed")]
+    Cancelled,
 }
 
 /// What a command does where no daemon answers for a robot.
@@ -161,6 +165,8 @@ struct Job {
     params: Vec<f64>,
     want_trace: bool,
     reply: Sender<(usize, Result<RolloutResult, PoolError>)>,
+    /// Set when a rollout of the same batch failed: the job is answered without running.
+    cancelled: Arc<AtomicBool>,
 }
 
 /// Worker threads, one per robot.
@@ -314,6 +320,7 @@ impl RolloutPool {
     ) -> Result<Vec<RolloutResult>, PoolError> {
         let jobs = self.jobs.as_ref().ok_or(PoolError::WorkerGone)?;
         let (reply, results) = channel();
+        let cancelled = Arc::new(AtomicBool::new(false));
         for (index, p) in params.iter().enumerate() {
             jobs.send(Job {
                 index,
@@ -321,6 +328,7 @@ impl RolloutPool {
                 params: p.clone(),
                 want_trace,
                 reply: reply.clone(),
+                cancelled: Arc::clone(&cancelled),
             })
             .map_err(|_| PoolError::WorkerGone)?;
         }
@@ -332,12 +340,21 @@ impl RolloutPool {
             match r {
                 Ok(o) => out[i] = Some(o),
                 Err(e) => {
-                    first_error.get_or_insert(e);
+                    // the batch fails with its first error: the jobs not yet run are answered
+                    // at once, without sending their requests (a robot that stopped answering
+                    // would otherwise cost each of them its silence limit)
+                    cancelled.store(true, Ordering::Release);
+                    if !matches!(e, PoolError::Cancelled) {
+                        first_error.get_or_insert(e);
+                    }
                 }
             }
         }
         if let Some(e) = first_error {
             return Err(e);
+        }
+        if cancelled.load(Ordering::Acquire) {
+            return Err(PoolError::Cancelled);
         }
         out.into_iter()
             .map(|o| o.ok_or(PoolError::WorkerGone))
@@ -383,7 +400,15 @@ fn worker(client: &mut DaemonClient, jobs: &Mutex<Receiver<Job>>, timeout: Durat
                 Err(_) => return,
             }
         };
-        let r = run_one(client, &job, timeout);
+        let r = if job.cancelled.load(Ordering::Acquire) {
+            Err(PoolError::Cancelled)
+        } else {
+            run_one(client, &job, timeout)
+        };
+        if r.is_err() {
+            // before the next job is taken: the rest of the batch is not run
+            job.cancelled.store(true, Ordering::Release);
+        }
         let _ = job.reply.send((job.index, r));
     }
 }

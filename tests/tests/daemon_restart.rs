@@ -72,11 +72,9 @@ fn a_daemon_killed_with_sigkill_restarts_and_serves() {
     }
 }
 
-#[test]
-fn a_second_daemon_for_the_same_robot_is_refused() {
-    let robot = unique_robot("two");
-    let _first = Daemon::start(&robot, "freerun");
-    let out = std::process::Command::new(tests::bin("rt-daemon"))
+/// `rt-daemon run --backend sim --clock freerun --robot ROBOT`, expected to exit (refused).
+fn run_to_exit(robot: &str) -> std::process::Output {
+    std::process::Command::new(tests::bin("rt-daemon"))
         .args([
             "run",
             "--backend",
@@ -84,10 +82,17 @@ fn a_second_daemon_for_the_same_robot_is_refused() {
             "--clock",
             "freerun",
             "--robot",
-            &robot,
+            robot,
         ])
         .output()
-        .expect("runs");
+        .expect("runs")
+}
+
+#[test]
+fn a_second_daemon_for_the_same_robot_is_refused() {
+    let robot = unique_robot("two");
+    let _first = Daemon::start(&robot, "freerun");
+    let out = run_to_exit(&robot);
     assert!(!out.status.success(), "a second daemon started");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("another rt-daemon"), "{err}");
@@ -177,18 +182,7 @@ fn the_daemon_refuses_services_made_with_smaller_settings() {
         .history_size(0)
         .create()
         .expect("created");
-    let out = std::process::Command::new(tests::bin("rt-daemon"))
-        .args([
-            "run",
-            "--backend",
-            "sim",
-            "--clock",
-            "freerun",
-            "--robot",
-            &robot,
-        ])
-        .output()
-        .expect("runs");
+    let out = run_to_exit(&robot);
     assert!(!out.status.success(), "the daemon started on a mirror");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
