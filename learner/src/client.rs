@@ -169,7 +169,7 @@ pub struct DaemonClient {
     client_id: u64,
     /// The daemon runs on another host (reached through a link): its traces are asked for at
     /// their own length ([`RolloutRequest::COMPACT_TRACE`]). Known at the first request.
-    remote: Option<(bool, Instant)>,
+    remote: Option<bool>,
     requests: Publisher<ipc::Service, RolloutRequest, ()>,
     commands: Publisher<ipc::Service, Command, ()>,
     traces: Subscriber<ipc::Service, [TraceSample], TraceHeader>,
@@ -348,20 +348,12 @@ impl DaemonClient {
         if self.remote.is_none() {
             let no_local_daemon = shm_schema::ipc::daemon_alive(&self.robot) == Some(false);
             let status_comes = self.last_status.is_some();
-            self.remote = Some((no_local_daemon && status_comes, Instant::now()));
+            self.remote = Some(no_local_daemon && status_comes);
         }
-        if self.remote.is_some_and(|(r, _)| r) {
+        if self.remote == Some(true) {
             request.flags |= RolloutRequest::COMPACT_TRACE;
         }
-        let id = request.request_id;
-        self.requests
-            .send_copy(request)
-            .map_err(ipc_err("send a request"))?;
-        self.wake_daemon
-            .notify()
-            .map_err(ipc_err("wake the daemon"))?;
-        self.journal.record("sent", id, "");
-        Ok(id)
+        self.send_as_is(request)
     }
 
     /// Sends `request` exactly as given — its id, client id and send time are not replaced —

@@ -354,6 +354,11 @@ pub fn io_loop(
         }
     };
     let not_ready = || Rejection::not_ready(shared.mode(), shared.reason());
+    // a request that waited (queue, mailbox) and will not run
+    let reject_waiting =
+        |outlets: &mut TraceOutlets, keep: Option<u64>, r: &ValidRequest, why: Rejection| {
+            publish_rejection(outlets, keep, r.client_id, r.request_id, r.task as u32, why)
+        };
     let mut refusals = Refusals::default();
     let mut kept_state = kept(shared.latched());
     let mut last_published: Option<(u32, u32, u32, u32, bool)> = None;
@@ -430,15 +435,7 @@ pub fn io_loop(
             let r = Rejection::not_ready(Mode::Stopped, ModeReason::StopCommand);
             for q in queue.drain(..).chain(shared.mailbox.take()) {
                 rejected += 1;
-                let keep = lender.lent_client();
-                publish_rejection(
-                    &mut outlets,
-                    keep,
-                    q.client_id,
-                    q.request_id,
-                    q.task as u32,
-                    r,
-                );
+                reject_waiting(&mut outlets, lender.lent_client(), &q, r);
             }
         }
 
@@ -517,16 +514,7 @@ pub fn io_loop(
         if matches!(shared.mode(), Mode::Fault | Mode::Stopped) {
             for r in queue.drain(..).chain(shared.mailbox.take()) {
                 rejected += 1;
-                let keep = lender.lent_client();
-                let why = not_ready();
-                publish_rejection(
-                    &mut outlets,
-                    keep,
-                    r.client_id,
-                    r.request_id,
-                    r.task as u32,
-                    why,
-                );
+                reject_waiting(&mut outlets, lender.lent_client(), &r, not_ready());
             }
         }
 
@@ -691,15 +679,7 @@ pub fn io_loop(
     }
     // whatever still waits is answered, not dropped
     for r in queue.drain(..).chain(shared.mailbox.take()) {
-        let keep = lender.lent_client();
-        publish_rejection(
-            &mut outlets,
-            keep,
-            r.client_id,
-            r.request_id,
-            r.task as u32,
-            not_ready(),
-        );
+        reject_waiting(&mut outlets, lender.lent_client(), &r, not_ready());
     }
     Ok(())
 }
