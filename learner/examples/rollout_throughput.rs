@@ -6,6 +6,10 @@
 //!
 //!   rollout_throughput [--task vertical-jump|long-jump|hop] [--rollouts N] [--robot NAME]
 //!
+//! Then as many again with `learner::pool::IN_FLIGHT` requests outstanding, as the learner's
+//! pool keeps them: `pipelined_rollouts_per_s` (a round trip then overlaps other rollouts, so
+//! it is no overhead of one; `rollouts_per_s` is the one-at-a-time rate).
+//!
 //! With `--robot NAME` it measures that robot's running daemon (also one reached through a
 //! link); without, it starts a freerun daemon of its own.
 
@@ -43,6 +47,7 @@ fn main() -> anyhow::Result<()> {
         Some(d)
     };
     let params = PolicyFile::initial(task).parameters;
+
     for _ in 0..10 {
         client.rollout(
             RolloutRequest::new(task, 0, &params),
@@ -81,6 +86,7 @@ fn main() -> anyhow::Result<()> {
         samples += len;
     }
     let wall = t0.elapsed().as_secs_f64();
+    let pipelined = pipelined(&mut client, task, &params, n, learner::pool::IN_FLIGHT)?;
     let mut overhead: Vec<f64> = round_us
         .iter()
         .zip(&compute_us)
@@ -92,7 +98,8 @@ fn main() -> anyhow::Result<()> {
     println!(
         "{{\"task\": \"{}\", \"rollouts\": {n}, \"rollouts_per_s\": {:.1}, \"samples_per_rollout\": {:.0}, \
          \"roundtrip_mean_us\": {:.1}, \"compute_mean_us\": {:.1}, \"ipc_overhead_mean_us\": {:.1}, \
-         \"ipc_overhead_p50_us\": {:.1}, \"ipc_overhead_p99_us\": {:.1}, \"cost_pass_mean_us\": {:.1}}}",
+         \"ipc_overhead_p50_us\": {:.1}, \"ipc_overhead_p99_us\": {:.1}, \"cost_pass_mean_us\": {:.1}, \
+         \"in_flight\": {}, \"pipelined_rollouts_per_s\": {:.1}}}",
         task.name(),
         n as f64 / wall,
         samples as f64 / n as f64,
@@ -101,7 +108,45 @@ fn main() -> anyhow::Result<()> {
         mean(&overhead),
         pct(0.5),
         pct(0.99),
-        mean(&cost_us)
+        mean(&cost_us),
+        learner::pool::IN_FLIGHT,
+        pipelined
     );
     Ok(())
+}
+
+/// `n` rollouts with `w` outstanding at a time: their rate.
+fn pipelined(
+    client: &mut DaemonClient,
+    task: Task,
+    params: &[f64],
+    n: usize,
+    w: usize,
+) -> anyhow::Result<f64> {
+    let mut outstanding = std::collections::VecDeque::with_capacity(w);
+    let (mut sent, mut done) = (0usize, 0usize);
+    let t0 = Instant::now();
+    while done < n {
+        while sent < n && outstanding.len() < w {
+            outstanding.push_back(client.send_request(RolloutRequest::new(task, 0, params))?);
+            sent += 1;
+        }
+        let ids: Vec<u64> = outstanding.iter().copied().collect();
+        let (id, (outcome, cost)) =
+            client.wait_any_trace_with(&ids, Duration::from_secs(30), |_, o, _, s| {
+                let cost = match task {
+                    Task::Hop => learner::metrics::hop_metrics(s, 10, 4).map(|m| m.cost),
+                    _ => learner::metrics::jump_metrics(s, [70.0, 70.0]).map(|m| m.cost),
+                };
+                (o, cost)
+            })?;
+        anyhow::ensure!(
+            outcome == Outcome::Completed,
+            "a rollout did not complete: {outcome:?}"
+        );
+        std::hint::black_box(cost?);
+        outstanding.retain(|i| *i != id);
+        done += 1;
+    }
+    Ok(n as f64 / t0.elapsed().as_secs_f64())
 }

@@ -338,7 +338,8 @@ impl DaemonClient {
 
     /// Sends `request` with a fresh id and returns the id, without waiting: a client may have
     /// up to [`shm_schema::ipc::TRACE_QUEUE`] requests outstanding (the daemon runs them in
-    /// order), then waits for their traces in that order with [`DaemonClient::wait_trace_with`].
+    /// order; more could push an unread trace out of this client's queue), then waits for their
+    /// traces with [`DaemonClient::wait_trace_with`] or [`DaemonClient::wait_any_trace_with`].
     pub fn send_request(&mut self, mut request: RolloutRequest) -> Result<u64, ClientError> {
         request.request_id = self.next_request_id();
         request.client_id = self.client_id;
@@ -377,16 +378,30 @@ impl DaemonClient {
     }
 
     /// Waits up to `timeout` for the trace of request `id` and hands it to `f` in shared
-    /// memory; traces of other requests that come first (another client's, or an earlier one
-    /// of ours nobody waits for) are skipped.
+    /// memory; traces of other requests that come first (an earlier one of ours nobody waits
+    /// for) are skipped.
     pub fn wait_trace_with<R>(
         &mut self,
         id: u64,
         timeout: Duration,
         f: impl FnOnce(&TraceHeader, Outcome, Option<Rejection>, &[TraceSample]) -> R,
     ) -> Result<R, ClientError> {
+        self.wait_any_trace_with(&[id], timeout, f).map(|(_, r)| r)
+    }
+
+    /// Waits up to `timeout` for the first trace of any request in `ids` (those outstanding, in
+    /// any order: the daemon runs requests in order, but answers one it refuses at once) and
+    /// hands it to `f` in shared memory; returns its id with what `f` made of it. Traces of
+    /// other requests are skipped. On an error every id in `ids` is journalled with it: each of
+    /// them was waiting when it happened.
+    pub fn wait_any_trace_with<R>(
+        &mut self,
+        ids: &[u64],
+        timeout: Duration,
+        f: impl FnOnce(&TraceHeader, Outcome, Option<Rejection>, &[TraceSample]) -> R,
+    ) -> Result<(u64, R), ClientError> {
         let mut answer = None;
-        let r = self.wait_trace_inner(id, timeout, |h, outcome, rejection, samples| {
+        let r = self.wait_trace_inner(ids, timeout, |h, outcome, rejection, samples| {
             answer = Some(outcome);
             f(h, outcome, rejection, samples)
         });
@@ -402,16 +417,25 @@ impl DaemonClient {
             (Err(ClientError::Schema(_)), _) => ("error", "schema"),
             (Err(ClientError::Ipc(_)), _) => ("error", "ipc"),
         };
-        self.journal.record(what.0, id, what.1);
+        match &r {
+            Ok((id, _)) => self.journal.record(what.0, *id, what.1),
+            Err(_) => {
+                for id in ids {
+                    self.journal.record(what.0, *id, what.1);
+                }
+            }
+        }
         r
     }
 
     fn wait_trace_inner<R>(
         &mut self,
-        id: u64,
+        ids: &[u64],
         timeout: Duration,
         f: impl FnOnce(&TraceHeader, Outcome, Option<Rejection>, &[TraceSample]) -> R,
-    ) -> Result<R, ClientError> {
+    ) -> Result<(u64, R), ClientError> {
+        // the id an error names: the oldest outstanding
+        let first = ids.first().copied().unwrap_or(0);
         let start = Instant::now();
         // after a wake-up that found no trace, look again every RECHECK_POLL for RECHECK_FOR:
         // through a link tunnel the wake event travels apart from the trace and can come first
@@ -422,7 +446,7 @@ impl DaemonClient {
             while let Some(s) = self.traces.receive().map_err(ipc_err("receive a trace"))? {
                 found = true;
                 let h = *s.user_header();
-                if h.request_id != id || h.client_id != self.client_id {
+                if !ids.contains(&h.request_id) || h.client_id != self.client_id {
                     continue;
                 }
                 let (outcome, reason) =
@@ -433,7 +457,7 @@ impl DaemonClient {
                 });
                 // the rollout's samples are the first sample_count (validated above)
                 let samples = &s.payload()[..h.sample_count as usize];
-                return Ok(f(&h, outcome, rejection, samples));
+                return Ok((h.request_id, f(&h, outcome, rejection, samples)));
             }
             self.poll_status()?;
             if let Some((_, at)) = self.last_status {
@@ -441,7 +465,7 @@ impl DaemonClient {
                 if silent > self.silence_limit && start.elapsed() > self.silence_limit {
                     return Err(ClientError::DaemonGone {
                         robot: self.robot.clone(),
-                        request_id: id,
+                        request_id: first,
                         silent,
                     });
                 }
@@ -449,7 +473,7 @@ impl DaemonClient {
             let waited = start.elapsed();
             if waited >= timeout {
                 return Err(ClientError::Timeout {
-                    request_id: id,
+                    request_id: first,
                     waited,
                 });
             }

@@ -8,11 +8,12 @@ use crate::client::{ClientError, DaemonClient};
 use crate::metrics::MetricsError;
 use crate::spawn::{SpawnError, SpawnedDaemon};
 use crate::tasks::{Evaluation, LearningTask};
-use shm_schema::{Outcome, RolloutRequest, TraceSample};
+use shm_schema::{Outcome, Rejection, RolloutRequest, TraceHeader, TraceSample};
+use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, Sender, channel};
-use std::sync::{Arc, Mutex};
+use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
+use std::sync::{Arc, Mutex, TryLockError};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
@@ -177,12 +178,6 @@ pub struct RolloutPool {
     timeout: Duration,
 }
 
-/// Why a rollout gave no evaluation.
-enum AbortKind {
-    Rejected(String),
-    Daemon(u32),
-}
-
 /// The sensor-noise seed of a learning rollout: a hash (FNV-1a) of its parameters, never 0.
 /// Exploration makes every rollout's parameters differ, so each meets noise of its own on a
 /// model with sensor noise (the hardware twin), while the same run — same parameters in the
@@ -196,56 +191,55 @@ pub fn noise_seed(params: &[f64]) -> u32 {
     folded.max(1)
 }
 
-/// Runs one rollout on `client` and evaluates it.
-fn run_one(
-    client: &mut DaemonClient,
-    job: &Job,
-    timeout: Duration,
-) -> Result<RolloutResult, PoolError> {
+/// Sends `job`'s rollout request to `client`, without waiting for its trace.
+fn send(client: &mut DaemonClient, job: &Job) -> Result<u64, PoolError> {
     let mut request = RolloutRequest::new(job.task.task(), 0, &job.params);
     request.settings = job.task.settings();
     request.noise_seed = noise_seed(&job.params);
-    let task = &job.task;
-    let want = job.want_trace;
-    let r = client
-        .rollout_with(request, timeout, |header, outcome, rejection, samples| {
-            let trace = want.then(|| samples.to_vec());
-            match outcome {
-                Outcome::Completed => {
-                    let e: Result<Evaluation, MetricsError> = task.evaluate(samples);
-                    Ok(RolloutResult {
-                        evaluation: e.unwrap_or_else(|_| task.failed()),
-                        trace,
-                    })
-                }
-                // the controller's faults (the low 16 bits) and a rollout that ran out of time
-                // (no fault bits: it never finished, e.g. hops that died out) are the policy's
-                // failure; the daemon's own (backend, e-stop, start: bits 16–18) are not (a stop
-                // command also ends the rollout without bits, and the next request is refused)
-                Outcome::Aborted if header.faults < (1 << 16) => Ok(RolloutResult {
-                    evaluation: task.failed(),
-                    trace,
-                }),
-                Outcome::Aborted => Err(AbortKind::Daemon(header.faults)),
-                Outcome::Rejected => Err(AbortKind::Rejected(
-                    rejection.map_or_else(|| "no reason".to_string(), |r| r.to_string()),
-                )),
-            }
-        })
+    client
+        .send_request(request)
         .map_err(|source| PoolError::Client {
             robot: client.robot().into(),
             source,
-        })?;
-    r.map_err(|k| match k {
-        AbortKind::Rejected(reason) => PoolError::Rejected {
-            robot: client.robot().into(),
-            reason,
-        },
-        AbortKind::Daemon(faults) => PoolError::DaemonAborted {
-            robot: client.robot().into(),
-            faults,
-        },
-    })
+        })
+}
+
+/// Evaluates the trace of `job`'s rollout, in shared memory.
+fn evaluate(
+    robot: &str,
+    job: &Job,
+    header: &TraceHeader,
+    outcome: Outcome,
+    rejection: Option<Rejection>,
+    samples: &[TraceSample],
+) -> Result<RolloutResult, PoolError> {
+    let trace = job.want_trace.then(|| samples.to_vec());
+    let task = &job.task;
+    match outcome {
+        Outcome::Completed => {
+            let e: Result<Evaluation, MetricsError> = task.evaluate(samples);
+            Ok(RolloutResult {
+                evaluation: e.unwrap_or_else(|_| task.failed()),
+                trace,
+            })
+        }
+        // the controller's faults (the low 16 bits) and a rollout that ran out of time (no
+        // fault bits: it never finished, e.g. hops that died out) are the policy's failure; the
+        // daemon's own (backend, e-stop, start: bits 16–18) are not (a stop command also ends
+        // the rollout without bits, and the next request is refused)
+        Outcome::Aborted if header.faults < (1 << 16) => Ok(RolloutResult {
+            evaluation: task.failed(),
+            trace,
+        }),
+        Outcome::Aborted => Err(PoolError::DaemonAborted {
+            robot: robot.into(),
+            faults: header.faults,
+        }),
+        Outcome::Rejected => Err(PoolError::Rejected {
+            robot: robot.into(),
+            reason: rejection.map_or_else(|| "no reason".to_string(), |r| r.to_string()),
+        }),
+    }
 }
 
 impl RolloutPool {
@@ -391,25 +385,97 @@ impl RolloutPool {
     }
 }
 
+/// How many requests a worker keeps outstanding on its robot: the daemon queues them and runs
+/// the next as soon as one ends, so the round trip of a trace (through a link tunnel,
+/// milliseconds) overlaps the next rollout instead of adding to it. At most the client's trace
+/// queue: more could push an unread trace out of it.
+pub const IN_FLIGHT: usize = shm_schema::ipc::TRACE_QUEUE;
+
 fn worker(client: &mut DaemonClient, jobs: &Mutex<Receiver<Job>>, timeout: Duration) {
+    let mut pending: VecDeque<(u64, Job)> = VecDeque::with_capacity(IN_FLIGHT);
     loop {
-        let job = {
-            let Ok(rx) = jobs.lock() else { return };
-            match rx.recv() {
+        // top the window up: wait for a job only while none is outstanding
+        let mut disconnected = false;
+        while pending.len() < IN_FLIGHT {
+            let next = if pending.is_empty() {
+                let Ok(rx) = jobs.lock() else { return };
+                rx.recv().map_err(|_| true)
+            } else {
+                // never block on the lock with requests outstanding: another worker may hold
+                // it while it waits for a job that only this worker's answer lets come
+                match jobs.try_lock() {
+                    Ok(rx) => rx
+                        .try_recv()
+                        .map_err(|e| matches!(e, TryRecvError::Disconnected)),
+                    Err(TryLockError::WouldBlock) => Err(false),
+                    Err(TryLockError::Poisoned(_)) => return,
+                }
+            };
+            let job = match next {
                 Ok(j) => j,
-                Err(_) => return,
+                Err(gone) => {
+                    disconnected = gone;
+                    break;
+                }
+            };
+            if job.cancelled.load(Ordering::Acquire) {
+                let _ = job.reply.send((job.index, Err(PoolError::Cancelled)));
+                continue;
             }
-        };
-        let r = if job.cancelled.load(Ordering::Acquire) {
-            Err(PoolError::Cancelled)
-        } else {
-            run_one(client, &job, timeout)
-        };
-        if r.is_err() {
-            // before the next job is taken: the rest of the batch is not run
-            job.cancelled.store(true, Ordering::Release);
+            match send(client, &job) {
+                Ok(id) => pending.push_back((id, job)),
+                Err(e) => {
+                    // before the next job is taken: the rest of the batch is not run
+                    job.cancelled.store(true, Ordering::Release);
+                    let _ = job.reply.send((job.index, Err(e)));
+                }
+            }
         }
-        let _ = job.reply.send((job.index, r));
+        if pending.is_empty() {
+            if disconnected {
+                return;
+            }
+            continue;
+        }
+        // the next trace of any outstanding request (each sent one is waited for, also after
+        // its batch failed: every request is answered or ends in an error, none is left behind)
+        let ids: Vec<u64> = pending.iter().map(|(id, _)| *id).collect();
+        let robot = client.robot().to_string();
+        let got = client.wait_any_trace_with(&ids, timeout, |h, outcome, rejection, samples| {
+            let job = pending
+                .iter()
+                .find(|(id, _)| *id == h.request_id)
+                .map(|(_, j)| j);
+            job.map(|j| evaluate(&robot, j, h, outcome, rejection, samples))
+        });
+        match got {
+            Ok((id, r)) => {
+                let Some(at) = pending.iter().position(|(i, _)| *i == id) else {
+                    continue;
+                };
+                let Some((_, job)) = pending.remove(at) else {
+                    continue;
+                };
+                let r = r.unwrap_or(Err(PoolError::WorkerGone));
+                if r.is_err() {
+                    job.cancelled.store(true, Ordering::Release);
+                }
+                let _ = job.reply.send((job.index, r));
+            }
+            Err(source) => {
+                // the daemon is gone, silent or unreadable: every outstanding request fails,
+                // the oldest with the error, the rest as not run
+                let mut e = Some(PoolError::Client {
+                    robot: robot.clone(),
+                    source,
+                });
+                for (_, job) in pending.drain(..) {
+                    job.cancelled.store(true, Ordering::Release);
+                    let r = e.take().unwrap_or(PoolError::Cancelled);
+                    let _ = job.reply.send((job.index, Err(r)));
+                }
+            }
+        }
     }
 }
 
