@@ -55,7 +55,7 @@ fn the_pool_keeps_requests_outstanding_and_answers_each_once_in_order() {
         .collect();
 
     let pool = RolloutPool::new(
-        &[daemon.robot.clone()],
+        std::slice::from_ref(&daemon.robot),
         &IfNoDaemon::Fail,
         Duration::from_secs(30),
     )
