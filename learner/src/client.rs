@@ -110,6 +110,16 @@ pub enum ClientError {
     /// A received message did not validate.
     #[error("a malformed message from the daemon: {0}")]
     Schema(SchemaError),
+    /// The daemon's status comes through a link, but nothing sent to this client does.
+    #[error(
+        "robot `{robot}`: its status comes through the link, but no answer to this client came within {waited:?} (its trace service is not bridged: check scarleth-link on both hosts)"
+    )]
+    NoRoute {
+        /// The robot.
+        robot: String,
+        /// How long the client probed.
+        waited: Duration,
+    },
 }
 
 /// After a wake-up that found no trace, how long a client looks again at short intervals
@@ -117,6 +127,11 @@ pub enum ClientError {
 const RECHECK_FOR: Duration = Duration::from_millis(20);
 /// … and how often.
 const RECHECK_POLL: Duration = Duration::from_micros(250);
+/// How long a client reached through a link probes the way to itself before its first rollout
+/// ([`RolloutRequest::PROBE`]; the tunnels discover a new service within 100 ms each) …
+pub const ROUTE_WAIT: Duration = Duration::from_secs(3);
+/// … and how long it waits for the answer to each probe.
+const PROBE_WAIT: Duration = Duration::from_millis(200);
 
 /// `CLOCK_MONOTONIC`, ns (a command's send time, for the daemon's latency figures).
 fn monotonic_ns() -> u64 {
@@ -170,6 +185,8 @@ pub struct DaemonClient {
     /// The daemon runs on another host (reached through a link): its traces are asked for at
     /// their own length ([`RolloutRequest::COMPACT_TRACE`]). Known at the first request.
     remote: Option<bool>,
+    /// A probe of a remote daemon was answered: the way to this client's trace service works.
+    route_checked: bool,
     requests: Publisher<ipc::Service, RolloutRequest, ()>,
     commands: Publisher<ipc::Service, Command, ()>,
     traces: Subscriber<ipc::Service, [TraceSample], TraceHeader>,
@@ -230,6 +247,7 @@ impl DaemonClient {
             _traces_service: traces_service,
             client_id,
             remote: None,
+            route_checked: false,
             requests,
             commands,
             traces,
@@ -353,8 +371,43 @@ impl DaemonClient {
         }
         if self.remote == Some(true) {
             request.flags |= RolloutRequest::COMPACT_TRACE;
+            if !self.route_checked {
+                self.check_route(ROUTE_WAIT)?;
+                self.route_checked = true;
+            }
         }
         self.send_as_is(request)
+    }
+
+    /// Sends probes ([`RolloutRequest::PROBE`]: nothing runs) until one is answered, for at
+    /// most `within`: a client reached through a link has a new trace service of its own, and
+    /// a trace the daemon sends before both tunnels have bridged it reaches nobody.
+    fn check_route(&mut self, within: Duration) -> Result<(), ClientError> {
+        let start = Instant::now();
+        loop {
+            let mut probe =
+                RolloutRequest::new(shm_schema::Task::VerticalJump, self.next_request_id(), &[]);
+            probe.client_id = self.client_id;
+            probe.sent_unix_ns = unix_now_ns();
+            probe.flags = RolloutRequest::PROBE;
+            self.requests
+                .send_copy(probe)
+                .map_err(ipc_err("send a probe"))?;
+            self.wake_daemon
+                .notify()
+                .map_err(ipc_err("wake the daemon"))?;
+            match self.wait_trace_inner(&[probe.request_id], PROBE_WAIT, |_, _, _, _| ()) {
+                Ok(_) => return Ok(()),
+                Err(ClientError::Timeout { .. }) if start.elapsed() < within => {}
+                Err(ClientError::Timeout { .. }) => {
+                    return Err(ClientError::NoRoute {
+                        robot: self.robot.clone(),
+                        waited: start.elapsed(),
+                    });
+                }
+                Err(e) => return Err(e),
+            }
+        }
     }
 
     /// Sends `request` exactly as given — its id, client id and send time are not replaced —
@@ -416,6 +469,7 @@ impl DaemonClient {
             }
             (Err(ClientError::Schema(_)), _) => ("error", "schema"),
             (Err(ClientError::Ipc(_)), _) => ("error", "ipc"),
+            (Err(ClientError::NoRoute { .. }), _) => ("error", "no-route"),
         };
         match &r {
             Ok((id, _)) => self.journal.record(what.0, *id, what.1),

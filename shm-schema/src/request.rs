@@ -192,6 +192,8 @@ pub enum RejectReason {
     Stale = 9,
     /// A flag bit this schema does not know (detail: the flags).
     UnknownFlags = 10,
+    /// Not a rollout: the answer to a [`RolloutRequest::PROBE`] (nothing ran).
+    Probe = 11,
 }
 
 impl RejectReason {
@@ -209,6 +211,7 @@ impl RejectReason {
             8 => RejectReason::NoClient,
             9 => RejectReason::Stale,
             10 => RejectReason::UnknownFlags,
+            11 => RejectReason::Probe,
             _ => return None,
         })
     }
@@ -306,6 +309,7 @@ impl core::fmt::Display for Rejection {
             },
             RejectReason::NoClient => write!(f, "the request names no client (client_id 0)"),
             RejectReason::UnknownFlags => write!(f, "unknown request flags {d:#x}"),
+            RejectReason::Probe => write!(f, "a probe of the way to this client (nothing ran)"),
             RejectReason::Stale => write!(
                 f,
                 "the request arrived {d} ms from when it was sent, more than the daemon accepts (a link that held it, or the hosts' clocks differ: synchronise them, e.g. with chrony)"
@@ -349,8 +353,14 @@ impl RolloutRequest {
     /// daemon's copy of the rollout's samples into one of their size (tens of µs) saves the
     /// network milliseconds; on one host the trace goes out without a copy.
     pub const COMPACT_TRACE: u32 = 1;
+    /// Flag: run nothing, answer at once with an empty trace (outcome rejected, reason
+    /// [`RejectReason::Probe`]). A client reached through a link sends probes until one is
+    /// answered before its first rollout: its own trace service is new, and a trace the daemon
+    /// sends before both tunnels have bridged it reaches nobody. A daemon without the flag
+    /// answers [`RejectReason::UnknownFlags`], which shows the way as well.
+    pub const PROBE: u32 = 2;
     /// The flags this schema knows.
-    pub const KNOWN_FLAGS: u32 = Self::COMPACT_TRACE;
+    pub const KNOWN_FLAGS: u32 = Self::COMPACT_TRACE | Self::PROBE;
 
     /// A request for `task` with `params` and the task's default settings. Parameters beyond
     /// [`MAX_PARAMS`] are dropped (and the count then fails validation on the daemon's side).
@@ -509,12 +519,12 @@ mod tests {
             r.validate().map(|v| v.flags),
             Ok(RolloutRequest::COMPACT_TRACE)
         );
-        r.flags = 0b110;
+        r.flags = 0b101;
         assert_eq!(
             r.validate().map(|_| ()),
             Err(Rejection {
                 reason: RejectReason::UnknownFlags,
-                detail: 0b110
+                detail: 0b101
             })
         );
         let mut r = jump();

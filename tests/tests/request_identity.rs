@@ -213,3 +213,32 @@ fn a_request_without_a_client_is_ignored() {
         .expect("a trace");
     assert_eq!(t.outcome, Outcome::Completed);
 }
+
+/// A probe (`RolloutRequest::PROBE`, what a client reached through a link sends until one is
+/// answered) runs nothing: it is answered at once with an empty trace, reason `Probe`, and the
+/// daemon's rollout count does not move.
+#[test]
+fn a_probe_is_answered_and_runs_nothing() {
+    let daemon = Daemon::start(&unique_robot("probe"), "freerun");
+    let mut client = daemon.client();
+    let rollouts = |c: &mut DaemonClient| c.status().expect("a status").expect("answers").rollouts;
+    let before = rollouts(&mut client);
+    let mut r = jump();
+    r.request_id = client.next_request_id();
+    r.client_id = client.client_id();
+    r.sent_unix_ns = DaemonClient::now_unix_ns();
+    r.flags = RolloutRequest::PROBE;
+    let id = client.send_as_is(r).expect("sent");
+    let (outcome, reason, samples) = client
+        .wait_trace_with(id, Duration::from_secs(5), |_, o, rej, s| {
+            (o, rej.map(|r| r.reason), s.len())
+        })
+        .expect("the probe's answer");
+    assert_eq!(
+        (outcome, reason, samples),
+        (Outcome::Rejected, Some(RejectReason::Probe), 0)
+    );
+    // a status published after the answer still counts no rollout
+    std::thread::sleep(Duration::from_millis(300));
+    assert_eq!(rollouts(&mut client), before, "the probe ran a rollout");
+}

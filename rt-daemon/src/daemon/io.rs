@@ -31,8 +31,8 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use shm_schema::ipc::{IpcError, Services, ipc_err};
 use shm_schema::{
-    Command, CommandKind, Mode, ModeReason, Outcome, Rejection, SCHEMA_VERSION, Status,
-    TraceHeader, ValidRequest,
+    Command, CommandKind, Mode, ModeReason, Outcome, Rejection, RolloutRequest, SCHEMA_VERSION,
+    Status, TraceHeader, ValidRequest,
 };
 use std::collections::VecDeque;
 use std::sync::atomic::Ordering;
@@ -453,6 +453,17 @@ pub fn io_loop(
                         detail: 0
                     }
                 ));
+                continue;
+            }
+            // a probe runs nothing: its answer shows a client reached through a link that its
+            // own trace service is bridged (RolloutRequest::PROBE)
+            if r.flags & RolloutRequest::PROBE != 0 {
+                let why = Rejection {
+                    reason: shm_schema::RejectReason::Probe,
+                    detail: 0,
+                };
+                let keep = lender.lent_client();
+                publish_rejection(&mut outlets, keep, r.client_id, r.request_id, r.task, why);
                 continue;
             }
             // a retransmission (the same client and id again) runs once: the first one's
