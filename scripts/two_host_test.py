@@ -32,7 +32,7 @@ none failed). Lines starting with `#` are measurements and context, not verdicts
                        the cable back, the tunnels reconnect by themselves and `--resume` ends
                        with the uninterrupted result
 
-Env: RT_DAEMON, LEARNER (default REPO/target/debug/…), IOX2_LINK_TUNNEL (scarleth-link's).
+Env: RT_DAEMON, LEARNER (default REPO/target/debug/…), SCARLETH_TUNNEL (scarleth-link's).
 """
 
 import argparse
@@ -193,7 +193,7 @@ class Run:
                 "--certs", certs, "--iceoryx2-dir", domain,
                 "--runtime-dir", os.path.join(self.tmp, "run-" + os.path.basename(domain)),
                 "--schema-version", str(self.schema), "--wake", self.args.wake,
-                "--poll", str(self.args.poll)]
+                "--poll-us", str(self.args.poll_us), "--discover-ms", str(self.args.discover_ms)]
         if role == "robot":
             argv += ["--listen", self.endpoint, "--client", "ws1"]
         else:
@@ -208,8 +208,9 @@ class Run:
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--wake", default="reactive", help="scarleth-link --wake (events, reactive, poll)")
-    ap.add_argument("--poll", type=int, default=1, help="scarleth-link --poll MS")
+    ap.add_argument("--wake", default="reactive", help="scarleth-link --wake (events, reactive)")
+    ap.add_argument("--poll-us", type=int, default=500, help="scarleth-link --poll-us US")
+    ap.add_argument("--discover-ms", type=int, default=100, help="scarleth-link --discover-ms MS")
     ap.add_argument("--busy", type=int, default=0, help="busy loops beside the session")
     ap.add_argument("--keep", action="store_true", help="keep the temp dir (logs)")
     ap.add_argument("--netem", help='netem on the namespaces\' cable, e.g. "delay 2ms 1ms loss 1%%"')
@@ -492,7 +493,8 @@ def body(r):
                         "--client", "ws1"], check=True, stdout=subprocess.DEVNULL)
         endpoint = f"tls/{rip}:7447"
         common = ["--robot", r.robot, "--certs", ns_certs, "--schema-version", str(r.schema),
-                  "--wake", r.args.wake, "--poll", str(r.args.poll)]
+                  "--wake", r.args.wake, "--poll-us", str(r.args.poll_us),
+                  "--discover-ms", str(r.args.discover_ms)]
         link = os.path.join(SCRIPTS, "scarleth-link")
         r.spawn(["ip", "netns", "exec", rns, link, "robot", *common, "--listen", endpoint,
                  "--client", "ws1", "--iceoryx2-dir", r.robot_dir,
@@ -583,7 +585,8 @@ def body(r):
                 [os.path.join(SCRIPTS, "scarleth-link"), "workstation", "--robot", r.robot,
                  "--connect", r.endpoint, "--certs", certs, "--name", "ws1",
                  "--schema-version", str(r.schema), "--wake", r.args.wake,
-                 "--poll", str(r.args.poll), "--write-config", cfg],
+                 "--poll-us", str(r.args.poll_us), "--discover-ms", str(r.args.discover_ms),
+                 "--write-config", cfg],
                 check=True, capture_output=True, text=True).stdout.split()
             with open(cfg) as f:
                 text = f.read()

@@ -6,7 +6,7 @@
 //! cable is tested on the host: `scripts/two-host-test`, netns-cut-resume.)
 //!
 //! Ignored on the host (no netem there); the harness runs it with `--ignored` and the tunnel
-//! binary built on the host (`IOX2_LINK_TUNNEL`). Timing under TCG is meaningless: function
+//! binary built on the host (`SCARLETH_TUNNEL`). Timing under TCG is meaningless: function
 //! only. Prints the script's measurements as `report link-netem …` lines.
 
 use std::process::Command;
@@ -15,7 +15,7 @@ use std::process::Command;
 #[ignore = "needs netem: scripts/vm-can-test"]
 fn the_link_over_a_delaying_lossy_cable_loses_no_update() {
     assert!(
-        std::env::var_os("IOX2_LINK_TUNNEL").is_some(),
+        std::env::var_os("SCARLETH_TUNNEL").is_some(),
         "no tunnel binary: run scripts/two-host-test on the host once (it builds it)"
     );
     let out = Command::new(tests::workspace_root().join("scripts/two-host-test"))
