@@ -359,24 +359,28 @@ impl DaemonClient {
     /// order; more could push an unread trace out of this client's queue), then waits for their
     /// traces with [`DaemonClient::wait_trace_with`] or [`DaemonClient::wait_any_trace_with`].
     pub fn send_request(&mut self, mut request: RolloutRequest) -> Result<u64, ClientError> {
-        request.request_id = self.next_request_id();
-        request.client_id = self.client_id;
-        request.sent_unix_ns = unix_now_ns();
-        // no daemon's node on this host, yet its status comes: through a link (decided at the
-        // first request after a status came)
-        if self.remote.is_none() {
-            let no_local_daemon = shm_schema::ipc::daemon_alive(&self.robot) == Some(false);
-            let status_comes = self.last_status.is_some();
-            self.remote = Some(no_local_daemon && status_comes);
-        }
-        if self.remote == Some(true) {
+        if self.is_remote() {
             request.flags |= RolloutRequest::COMPACT_TRACE;
             if !self.route_checked {
                 self.check_route(ROUTE_WAIT)?;
                 self.route_checked = true;
             }
         }
+        // stamped after the probes: their seconds are no part of the request's age
+        request.request_id = self.next_request_id();
+        request.client_id = self.client_id;
+        request.sent_unix_ns = unix_now_ns();
         self.send_as_is(request)
+    }
+
+    /// Whether the daemon runs on another host, reached through a link: no daemon's node on
+    /// this host, yet its status comes (decided once, when first asked after a status came).
+    pub fn is_remote(&mut self) -> bool {
+        if self.remote.is_none() && self.last_status.is_some() {
+            let no_local_daemon = shm_schema::ipc::daemon_alive(&self.robot) == Some(false);
+            self.remote = Some(no_local_daemon);
+        }
+        self.remote == Some(true)
     }
 
     /// Sends probes ([`RolloutRequest::PROBE`]: nothing runs) until one is answered, for at
@@ -384,6 +388,8 @@ impl DaemonClient {
     /// a trace the daemon sends before both tunnels have bridged it reaches nobody.
     fn check_route(&mut self, within: Duration) -> Result<(), ClientError> {
         let start = Instant::now();
+        // every probe sent: the answer to an earlier one (a slow link) shows the way as well
+        let mut probes = Vec::new();
         loop {
             let mut probe =
                 RolloutRequest::new(shm_schema::Task::VerticalJump, self.next_request_id(), &[]);
@@ -396,7 +402,8 @@ impl DaemonClient {
             self.wake_daemon
                 .notify()
                 .map_err(ipc_err("wake the daemon"))?;
-            match self.wait_trace_inner(&[probe.request_id], PROBE_WAIT, |_, _, _, _| ()) {
+            probes.push(probe.request_id);
+            match self.wait_trace_inner(&probes, PROBE_WAIT, |_, _, _, _| ()) {
                 Ok(_) => return Ok(()),
                 Err(ClientError::Timeout { .. }) if start.elapsed() < within => {}
                 Err(ClientError::Timeout { .. }) => {
@@ -471,6 +478,13 @@ impl DaemonClient {
             (Err(ClientError::Ipc(_)), _) => ("error", "ipc"),
             (Err(ClientError::NoRoute { .. }), _) => ("error", "no-route"),
         };
+        if matches!(
+            r,
+            Err(ClientError::Timeout { .. } | ClientError::DaemonGone { .. })
+        ) {
+            // the link may have been cut or the daemon restarted: probe again before the next
+            self.route_checked = false;
+        }
         match &r {
             Ok((id, _)) => self.journal.record(what.0, *id, what.1),
             Err(_) => {

@@ -11,7 +11,7 @@ use crate::tasks::{Evaluation, LearningTask};
 use shm_schema::{Outcome, Rejection, RolloutRequest, TraceHeader, TraceSample};
 use std::collections::VecDeque;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
 use std::sync::{Arc, Mutex, TryLockError};
 use std::thread::JoinHandle;
@@ -259,11 +259,14 @@ impl RolloutPool {
         }
         let (jobs_tx, jobs_rx) = channel::<Job>();
         let jobs_rx = Arc::new(Mutex::new(jobs_rx));
+        // workers waiting for a job (one with requests outstanding leaves the next to them)
+        let idle = Arc::new(AtomicUsize::new(0));
         let (ready_tx, ready_rx) = channel::<Result<(), PoolError>>();
         let mut workers = Vec::with_capacity(robots.len());
         for robot in robots {
             let (robot, if_none) = (robot.clone(), if_none.clone());
             let rx = Arc::clone(&jobs_rx);
+            let idle = Arc::clone(&idle);
             let ready = ready_tx.clone();
             workers.push(std::thread::spawn(move || {
                 // the daemon (if started here) lives as long as this thread: it gets SIGTERM
@@ -278,7 +281,7 @@ impl RolloutPool {
                         return;
                     }
                 };
-                worker(&mut client, &rx, timeout);
+                worker(&mut client, &rx, &idle, timeout);
             }));
         }
         drop(ready_tx);
@@ -385,21 +388,37 @@ impl RolloutPool {
     }
 }
 
-/// How many requests a worker keeps outstanding on its robot: the daemon queues them and runs
-/// the next as soon as one ends, so the round trip of a trace (through a link tunnel,
-/// milliseconds) overlaps the next rollout instead of adding to it. At most the client's trace
-/// queue: more could push an unread trace out of it.
+/// How many requests a worker keeps outstanding on a robot reached through a link: the daemon
+/// queues them and runs the next as soon as one ends, so the round trip of a trace (through
+/// the tunnels, milliseconds) overlaps the next rollout instead of adding to it. At most the
+/// client's trace queue: more could push an unread trace out of it. On the robot PC itself a
+/// worker sends one at a time (the round trip is microseconds): a second request queued there
+/// would still run if the learner died during the first. Through a link that can happen once:
+/// a learner that gives up (link cut) leaves its second request queued, and the daemon runs it
+/// unless it sees the client gone first (deploy/README.md).
 pub const IN_FLIGHT: usize = shm_schema::ipc::TRACE_QUEUE;
 
-fn worker(client: &mut DaemonClient, jobs: &Mutex<Receiver<Job>>, timeout: Duration) {
+fn worker(
+    client: &mut DaemonClient,
+    jobs: &Mutex<Receiver<Job>>,
+    idle: &AtomicUsize,
+    timeout: Duration,
+) {
     let mut pending: VecDeque<(u64, Job)> = VecDeque::with_capacity(IN_FLIGHT);
     loop {
-        // top the window up: wait for a job only while none is outstanding
+        let window = if client.is_remote() { IN_FLIGHT } else { 1 };
+        // top the window up: wait for a job only while none is outstanding, take another only
+        // while no other worker waits for one (a batch no larger than the robots goes one each)
         let mut disconnected = false;
-        while pending.len() < IN_FLIGHT {
+        while pending.len() < window {
             let next = if pending.is_empty() {
                 let Ok(rx) = jobs.lock() else { return };
-                rx.recv().map_err(|_| true)
+                idle.fetch_add(1, Ordering::AcqRel);
+                let job = rx.recv().map_err(|_| true);
+                idle.fetch_sub(1, Ordering::AcqRel);
+                job
+            } else if idle.load(Ordering::Acquire) > 0 {
+                Err(false)
             } else {
                 // never block on the lock with requests outstanding: another worker may hold
                 // it while it waits for a job that only this worker's answer lets come

@@ -1,6 +1,7 @@
-//! The learner's pool keeps `IN_FLIGHT` requests outstanding on a robot (so that a trace's
-//! round trip through a link overlaps the next rollout), and still answers every request it
-//! sent exactly once, in the order asked, with the costs a one-at-a-time client gets.
+//! The learner's pool answers every request it sent exactly once, in the order asked, with the
+//! costs a one-at-a-time client gets. On the robot PC itself it sends one request at a time;
+//! through a link it keeps `IN_FLIGHT` outstanding (scripts/two-host-test: a session through
+//! the link gives the local result bit for bit; scripts/bench-remote: its rate).
 
 use learner::client::{DaemonClient, REQUEST_LOG_ENV};
 use learner::pool::{IN_FLIGHT, IfNoDaemon, RolloutPool, noise_seed};
@@ -34,7 +35,7 @@ fn outstanding(journal: &str) -> (Vec<u64>, HashMap<u64, usize>, usize) {
 }
 
 #[test]
-fn the_pool_keeps_requests_outstanding_and_answers_each_once_in_order() {
+fn the_pool_answers_each_request_once_in_order_one_at_a_time_on_the_robot_pc() {
     let dir = tempfile::tempdir().expect("a temp dir");
     let journal = dir.path().join("journal");
     // SAFETY: set before any thread of this test process runs (nextest runs each test in a
@@ -73,9 +74,9 @@ fn the_pool_keeps_requests_outstanding_and_answers_each_once_in_order() {
             "request {id} answered once:\n{text}"
         );
     }
-    assert!(
-        most >= 2 && most <= IN_FLIGHT,
-        "at most {IN_FLIGHT} and more than one outstanding at a time, {most} were:\n{text}"
+    assert_eq!(
+        most, 1,
+        "one outstanding at a time on the robot PC (through a link up to {IN_FLIGHT}):\n{text}"
     );
 
     // the same policies one at a time, with a client of its own

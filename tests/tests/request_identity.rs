@@ -242,3 +242,43 @@ fn a_probe_is_answered_and_runs_nothing() {
     std::thread::sleep(Duration::from_millis(300));
     assert_eq!(rollouts(&mut client), before, "the probe ran a rollout");
 }
+
+/// A client may keep two requests queued (through a link, `learner::pool::IN_FLIGHT`): when it
+/// is gone before its second one's turn (the learner exited or was killed, its trace service
+/// without subscriber), the daemon drops that request instead of running a rollout nobody
+/// waits for. Realtime clock: the first jump takes ≈ 1.5 s, the client is gone long before.
+#[test]
+fn a_queued_request_of_a_client_that_is_gone_does_not_run() {
+    let daemon = Daemon::start(&unique_robot("gone"), "realtime");
+    let mut watcher = daemon.client();
+    let counts = |c: &mut DaemonClient| {
+        let s = c.status().expect("a status").expect("answers");
+        (s.rollouts, s.rejected)
+    };
+    let (rollouts, rejected) = counts(&mut watcher);
+    let mut client = daemon.client();
+    client.send_request(jump()).expect("the first");
+    client.send_request(jump()).expect("the second");
+    std::thread::sleep(Duration::from_millis(200));
+    drop(client);
+    // both jumps would take ≈ 3 s: wait until the first is counted, then a second more
+    let start = std::time::Instant::now();
+    while counts(&mut watcher).0 == rollouts {
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "the first rollout never ran"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    std::thread::sleep(Duration::from_secs(2));
+    assert_eq!(
+        counts(&mut watcher),
+        (rollouts + 1, rejected + 1),
+        "the first rollout ran, the second was dropped"
+    );
+    // the daemon serves the next client as before
+    let t = watcher
+        .rollout(jump(), Duration::from_secs(20))
+        .expect("a trace");
+    assert_eq!(t.outcome, Outcome::Completed);
+}

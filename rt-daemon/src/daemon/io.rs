@@ -529,6 +529,20 @@ pub fn io_loop(
             }
         }
 
+        // a waiting request whose client is gone (its trace service has no subscriber left: the
+        // learner exited or was cleaned up, or its tunnel closed the bridge) runs nothing: a
+        // client may keep two requests queued (learner::pool::IN_FLIGHT, through a link). Before
+        // a buffer is lent for the next request: never one of a client whose request is dropped
+        while let Some(front) = queue.front()
+            && outlets.is_gone(front.client_id)
+        {
+            rejected += 1;
+            log(format_args!(
+                "dropped request {} of client {:016x}: the client is gone",
+                front.request_id, front.client_id
+            ));
+            queue.pop_front();
+        }
         // the client whose request runs next: the one posted to the mailbox while it waits
         // there, else the queue's first (once the RT thread took the posted one, it holds the
         // slot until its trace is read, so nothing is lent for the wrong request meanwhile)
