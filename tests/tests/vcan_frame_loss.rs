@@ -93,7 +93,14 @@ impl Robot {
         let name = unique_robot(tag);
         let emulator = tests::start_emulator(2000, &[]);
         let config = tempfile::NamedTempFile::new().expect("a config file");
-        std::fs::write(config.path(), tests::guest_can_config(5000, 1000)).expect("written");
+        // heartbeats (every 100 ms) judged over 3 s, not 1 s, on both sides: one run of seven
+        // (2026-12-15) faulted with "heartbeat lost" 1 s into a rollout while netem dropped 1 %,
+        // i.e. ten heartbeats in a row gone, which independent 1 % loss does not do (≈ 1e-20):
+        // a stall of the TCG guest (no KVM, on a shared 2-core host). This test is about lost
+        // frames; a stalled guest is not what it measures.
+        let can = tests::guest_can_config(5000, 3000)
+            .replace("heartbeat_timeout_ms = 1000", "heartbeat_timeout_ms = 3000");
+        std::fs::write(config.path(), can).expect("written");
         let state = tests::idle_state_dir(&name);
         let daemon = tests::start_can_daemon("daemon", &name, config.path(), state.path());
         Robot {
