@@ -396,12 +396,7 @@ impl DaemonClient {
             probe.client_id = self.client_id;
             probe.sent_unix_ns = unix_now_ns();
             probe.flags = RolloutRequest::PROBE;
-            self.requests
-                .send_copy(probe)
-                .map_err(ipc_err("send a probe"))?;
-            self.wake_daemon
-                .notify()
-                .map_err(ipc_err("wake the daemon"))?;
+            self.publish(probe)?;
             probes.push(probe.request_id);
             match self.wait_trace_inner(&probes, PROBE_WAIT, |_, _, _, _| ()) {
                 Ok(_) => return Ok(()),
@@ -422,14 +417,20 @@ impl DaemonClient {
     /// treats such requests (a retransmission, an old one). Its trace comes on this client's
     /// service only if it names this client ([`DaemonClient::client_id`]).
     pub fn send_as_is(&mut self, request: RolloutRequest) -> Result<u64, ClientError> {
+        self.publish(request)?;
+        self.journal.record("sent", request.request_id, "");
+        Ok(request.request_id)
+    }
+
+    /// Publishes `request` and wakes the daemon.
+    fn publish(&mut self, request: RolloutRequest) -> Result<(), ClientError> {
         self.requests
             .send_copy(request)
             .map_err(ipc_err("send a request"))?;
         self.wake_daemon
             .notify()
             .map_err(ipc_err("wake the daemon"))?;
-        self.journal.record("sent", request.request_id, "");
-        Ok(request.request_id)
+        Ok(())
     }
 
     /// The current time as a request's `sent_unix_ns` carries it (`CLOCK_REALTIME`, ns).
