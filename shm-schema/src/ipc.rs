@@ -18,8 +18,9 @@ pub const REQUEST_QUEUE: usize = 64;
 /// publisher–subscriber pair, so one sender's flood overwrites only its own).
 pub const COMMAND_QUEUE: usize = 16;
 /// Traces a client's subscriber can hold before the oldest is dropped. Each client has its
-/// own trace service and receives only the traces of its own requests, one per request (a
-/// second one: the late trace of a request it gave up on).
+/// own trace service and receives only the traces of its own requests, one per request: at
+/// most this many outstanding (the learner's pool keeps two through a link, one on the robot
+/// PC, where the second slot holds the late trace of a request it gave up on).
 pub const TRACE_QUEUE: usize = 2;
 /// Most operator commands (`rt-daemon ctl`) connected to one robot at once: their own
 /// service, so that clients holding every slot of the command service cannot lock the
