@@ -222,6 +222,10 @@ def cmd_guest_run(out_dir):
     logs = out / "logs"
     logs.mkdir(exist_ok=True)
     env = dict(plan["env"])
+    # files a test keeps for a look afterwards (`--keep` keeps the run folder)
+    artifacts = out / "artifacts"
+    artifacts.mkdir(exist_ok=True)
+    env["VM_CAN_TEST_ARTIFACTS"] = str(artifacts)
     console = sys.stdout
     console.write(f"vm-can-test: guest ready after {uptime():.1f} s\n")
     results = []

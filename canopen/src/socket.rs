@@ -178,6 +178,32 @@ impl SocketBus {
     pub fn iface(&self) -> &str {
         &self.iface
     }
+
+    /// Waits until a frame (or an error frame) can be received, at most `timeout`; whether
+    /// one can. A frame's arrival wakes the caller at once (poll(2) on the socket), where a
+    /// sleep between non-blocking reads would wait out its timer first. An interrupted wait is
+    /// `Ok(false)`.
+    pub fn wait_readable(&self, timeout: std::time::Duration) -> Result<bool, SocketBusError> {
+        use std::os::fd::AsRawFd;
+        let mut fd = libc::pollfd {
+            fd: self.socket.as_raw_fd(),
+            events: libc::POLLIN,
+            revents: 0,
+        };
+        // at least 1 ms unless zero: poll counts whole milliseconds
+        let ms = timeout.as_micros().div_ceil(1000).min(i32::MAX as u128) as i32;
+        // SAFETY: `fd` is one valid pollfd for the duration of the call, and the count says one.
+        let n = unsafe { libc::poll(&mut fd, 1, ms) };
+        if n < 0 {
+            let e = io::Error::last_os_error();
+            return if e.kind() == io::ErrorKind::Interrupted {
+                Ok(false)
+            } else {
+                Err(SocketBusError::Recv(e))
+            };
+        }
+        Ok(n > 0 && fd.revents & (libc::POLLIN | libc::POLLERR) != 0)
+    }
 }
 
 /// The typed error of an error frame.

@@ -116,8 +116,14 @@ impl Robot {
         format!("{}\n{}", self.emulator.log(), self.daemon.log())
     }
 
-    /// One `learner eval` of the vertical jump: its JSON, or the learner's message.
-    fn eval(&self) -> Result<serde_json::Value, String> {
+    /// One `learner eval` of the vertical jump: its JSON and what its trace shows, or the
+    /// learner's message.
+    fn eval(&self) -> Result<(serde_json::Value, TraceFacts), String> {
+        let trace = tempfile::Builder::new()
+            .suffix(".csv")
+            .tempfile()
+            .expect("a trace file");
+        let path = trace.path().to_str().expect("UTF-8");
         let (ok, stdout, stderr) = learner(&[
             "eval",
             "--task",
@@ -127,20 +133,23 @@ impl Robot {
             "--json",
             "--timeout-s",
             "120",
+            "--trace",
+            path,
         ]);
-        if ok {
-            serde_json::from_str(stdout.trim()).map_err(|e| format!("{e}: {stdout}"))
-        } else {
-            Err(stderr)
+        if !ok {
+            return Err(stderr);
         }
+        keep_trace(&self.name, trace.path());
+        let v = serde_json::from_str(stdout.trim()).map_err(|e| format!("{e}: {stdout}"))?;
+        Ok((v, TraceFacts::of(trace.path())))
     }
 
-    /// Asks until a rollout is served (the bus boots first); its height.
-    fn first_jump(&self) -> f64 {
+    /// Asks until a rollout is served (the bus boots first); its metrics.
+    fn first_jump(&self) -> (serde_json::Value, TraceFacts) {
         let deadline = Instant::now() + GUEST_WAIT;
         loop {
             match self.eval() {
-                Ok(v) => return height(&v),
+                Ok(v) => return v,
                 Err(e) if Instant::now() < deadline => {
                     eprintln!("not yet: {}", e.trim());
                     std::thread::sleep(Duration::from_millis(500));
@@ -155,6 +164,87 @@ impl Robot {
         let (code, _, err) = ctl(&["--robot", &self.name, "--timeout-ms", "30000", cmd]);
         (code, err)
     }
+}
+
+/// What a served rollout's trace (CSV of `learner eval --trace`) shows.
+#[derive(Debug, Clone, Copy)]
+struct TraceFacts {
+    /// How far each motor turned (hip, knee), rad: the drives followed the targets.
+    motor_travel_rad: [f64; 2],
+    /// The share of thrust and flight cycles whose readings (base, joints, motors) were all
+    /// the previous cycle's: no fresh TPDO came. What the guest's timing does to the loop.
+    stale_share: f64,
+}
+
+impl TraceFacts {
+    fn of(path: &std::path::Path) -> TraceFacts {
+        let text = std::fs::read_to_string(path).unwrap_or_default();
+        let mut lines = text.lines();
+        let names: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+        let rows: Vec<Vec<f64>> = lines
+            .map(|l| {
+                l.split(',')
+                    .map(|v| v.parse().unwrap_or(f64::NAN))
+                    .collect()
+            })
+            .collect();
+        let col = |name: &str| {
+            names
+                .iter()
+                .position(|n| *n == name)
+                .unwrap_or_else(|| panic!("no column `{name}` in the trace: {names:?}"))
+        };
+        let travel = |i: usize| {
+            let (lo, hi) = rows
+                .iter()
+                .map(|r| r[i])
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                    (lo.min(v), hi.max(v))
+                });
+            (hi - lo).max(0.0)
+        };
+        let readings = ["x", "z", "q_hip", "q_knee", "phi_mot_hip", "phi_mot_knee"].map(col);
+        let phase = col("phase");
+        let moving: Vec<bool> = rows
+            .windows(2)
+            .filter(|w| matches!(w[1][phase] as i64, 1 | 2))
+            .map(|w| readings.iter().all(|&i| w[0][i] == w[1][i]))
+            .collect();
+        TraceFacts {
+            motor_travel_rad: [travel(col("phi_mot_hip")), travel(col("phi_mot_knee"))],
+            stale_share: moving.iter().filter(|s| **s).count() as f64 / moving.len().max(1) as f64,
+        }
+    }
+
+    /// Both motors turned by at least 0.1 rad (the jump's thrust turns them by ≈ 0.5 rad): the
+    /// drives did what they were told.
+    fn drives_moved(&self) -> bool {
+        self.motor_travel_rad.iter().all(|t| *t >= 0.1)
+    }
+}
+
+/// Copies a served rollout's trace to `$VM_CAN_TEST_ARTIFACTS` (`scripts/vm-can-test --keep`
+/// keeps them), numbered per robot, when that is set.
+fn keep_trace(robot: &str, trace: &std::path::Path) {
+    static SERVED: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let Some(dir) = std::env::var_os("VM_CAN_TEST_ARTIFACTS") else {
+        return;
+    };
+    let n = SERVED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let to = std::path::Path::new(&dir).join(format!("{robot}-{n:02}.csv"));
+    if let Err(e) = std::fs::copy(trace, &to) {
+        eprintln!("cannot keep the trace as {}: {e}", to.display());
+    }
+}
+
+/// Notes a served rollout in the report; its height.
+fn note_served(r: &mut Report, (v, facts): &(serde_json::Value, TraceFacts)) -> f64 {
+    r.stale_shares
+        .push((facts.stale_share * 1000.0).round() / 1000.0);
+    if !facts.drives_moved() {
+        r.rollouts_unmoved += 1;
+    }
+    height(v)
 }
 
 fn height(v: &serde_json::Value) -> f64 {
@@ -175,6 +265,11 @@ struct Report {
     heights_m: Vec<f64>,
     height_after_m: f64,
     refusals: Vec<String>,
+    /// Per served rollout (the clean one first, the one after last): the share of thrust
+    /// and flight cycles without fresh readings ([`TraceFacts::stale_share`]).
+    stale_shares: Vec<f64>,
+    /// Served rollouts whose drives did not move ([`TraceFacts::drives_moved`]).
+    rollouts_unmoved: u32,
     mode_after: String,
     reason_after: String,
     backend_fault: String,
@@ -195,18 +290,20 @@ fn rollouts_on_a_lossy_bus_are_served_or_refused_never_lost() {
     const PERCENT: f64 = 1.0;
     const ROLLOUTS: u32 = 8;
     let robot = Robot::start("canloss");
-    let clean = robot.first_jump();
-    let loss = Loss::start(PERCENT);
     let mut r = Report {
         loss_percent: PERCENT,
         ..Report::default()
     };
+    let clean = robot.first_jump();
+    r.height_lossless_m = note_served(&mut r, &clean);
+    let loss = Loss::start(PERCENT);
     for _ in 0..ROLLOUTS {
         r.rollouts_requested += 1;
         match robot.eval() {
-            Ok(v) => {
+            Ok(served) => {
                 r.rollouts_completed += 1;
-                r.heights_m.push(height(&v));
+                let h = note_served(&mut r, &served);
+                r.heights_m.push(h);
             }
             Err(e) if is_lost(&e) => {
                 r.rollouts_lost += 1;
@@ -233,8 +330,9 @@ fn rollouts_on_a_lossy_bus_are_served_or_refused_never_lost() {
         assert_eq!(code, 0, "enable: {err}\n{}", robot.logs());
     }
     let after = robot.first_jump();
-    (r.height_lossless_m, r.height_after_m) = (clean, after);
-    r.recovered = (after - clean).abs() <= 0.3 * clean + 0.005;
+    r.height_after_m = note_served(&mut r, &after);
+    let (_, status) = ctl_status(&robot.name);
+    r.recovered = after.1.drives_moved() && status["mode"].as_str() != Some("fault");
     println!(
         "report frame-loss {}",
         serde_json::to_string(&r).expect("serialisable")
@@ -251,16 +349,21 @@ fn rollouts_on_a_lossy_bus_are_served_or_refused_never_lost() {
         r.refusals,
         robot.logs()
     );
-    for h in &r.heights_m {
-        assert!(
-            *h > 0.01,
-            "a served rollout did not jump: {:?}",
-            r.heights_m
-        );
-    }
+    // Served means done: the drives moved as the policy said. Not how high the leg jumped:
+    // in the TCG guest 24–95 % of a rollout's thrust and flight cycles get no fresh TPDO even
+    // without loss (`stale_shares`; measured 2026-12-15, 33 rollouts in 3 runs), so the
+    // closed loop runs on readings up to 0.1 s old and the height varies from 0 (the leg
+    // folds) to nearly 4× the host's. The height over CAN is compared with the simulated backend's in
+    // `vcan_daemon`; here heights are reported, not judged.
+    assert_eq!(
+        r.rollouts_unmoved,
+        0,
+        "served rollouts whose drives did not move\n{}",
+        robot.logs()
+    );
     assert!(
         r.recovered,
-        "after the loss: {after} m, before {clean} m\n{}",
+        "after the loss the robot did not serve a rollout that moved, or faulted: {status}\n{}",
         robot.logs()
     );
 }
@@ -275,9 +378,9 @@ fn the_bus_boots_through_lost_frames() {
     let robot = Robot::start("canlossboot");
     let deadline = Instant::now() + GUEST_WAIT;
     let mut resets = 0;
-    let height = loop {
+    let (metrics, facts) = loop {
         match robot.eval() {
-            Ok(v) => break height(&v),
+            Ok(served) => break served,
             Err(e) => {
                 assert!(
                     Instant::now() < deadline,
@@ -300,11 +403,18 @@ fn the_bus_boots_through_lost_frames() {
         "report frame-loss {}",
         serde_json::json!({
             "loss_percent": PERCENT, "frames_sent": sent, "frames_dropped": dropped,
-            "resets": resets, "height_m": height,
+            "resets": resets, "height_m": height(&metrics),
+            "motor_travel_rad": facts.motor_travel_rad, "stale_share": facts.stale_share,
         })
     );
     assert!(dropped > 0, "netem dropped nothing of {sent} frames");
-    assert!(height > 0.01, "no jump: {height} m\n{}", robot.logs());
+    // the drives moved as told; the height is reported only (see the test above)
+    assert!(
+        facts.drives_moved(),
+        "the drives did not move: {:?}\n{}",
+        facts.motor_travel_rad,
+        robot.logs()
+    );
 }
 
 #[test]
