@@ -262,13 +262,27 @@ pub struct LoggedChild {
 impl LoggedChild {
     /// Starts the workspace binary `program` with `args`; `what` names it in messages.
     pub fn start(program: &str, what: &str, args: &[&str]) -> LoggedChild {
+        Self::start_under(&[], program, what, args)
+    }
+
+    /// As [`LoggedChild::start`], run by the command `wrapper` (e.g. `chrt -f 85`, which
+    /// execs the program: the child is still the program's process). Empty: none.
+    pub fn start_under(wrapper: &[&str], program: &str, what: &str, args: &[&str]) -> LoggedChild {
         let log = std::env::temp_dir().join(format!(
             "test-{what}-{}-{}.log",
             std::process::id(),
             unique_robot("log")
         ));
         let err = std::fs::File::create_new(&log).expect("a new log file");
-        let child = Command::new(bin(program))
+        let mut command = match wrapper.split_first() {
+            Some((first, rest)) => {
+                let mut c = Command::new(first);
+                c.args(rest).arg(bin(program));
+                c
+            }
+            None => Command::new(bin(program)),
+        };
+        let child = command
             .args(args)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
@@ -347,12 +361,25 @@ pub fn guest_can_config(tpdo_timeout_cycles: u32, drive_consumer_ms: u32) -> Str
 /// `leg-emulator` on the guest's vcan interface with its SYNC watchdog at
 /// `sync_timeout_ms` (0: off) and `extra` arguments; waits 300 ms for its nodes' power-on
 /// boot-ups to be on the bus.
+///
+/// In the guest of `scripts/vm-can-test` (`VM_CAN_TEST` set, run as root) the emulator runs
+/// SCHED_FIFO 85, above the daemon's threads (RT 80, I/O 50): it stands for the drives, which
+/// are hardware of their own and answer every SYNC within the cycle. At normal priority it
+/// shared the guest's two TCG vCPUs with the daemon's RT and I/O threads and the learner: in
+/// `vcan_frame_loss` (2026-12-15) the readings then stayed unchanged for up to 170 cycles in a
+/// row and the jump heights ranged from 0 to 0.13 m; at FIFO 85, for at most 8 cycles, and
+/// 0.029–0.033 m (22 rollouts in 2 runs).
 pub fn start_emulator(sync_timeout_ms: u32, extra: &[&str]) -> LoggedChild {
     let iface = vcan_iface();
     let timeout = sync_timeout_ms.to_string();
     let mut args = vec!["--can-iface", &iface, "--sync-timeout-ms", &timeout];
     args.extend_from_slice(extra);
-    let emulator = LoggedChild::start("leg-emulator", "emulator", &args);
+    let wrapper: &[&str] = if std::env::var_os("VM_CAN_TEST").is_some() {
+        &["chrt", "-f", "85"]
+    } else {
+        &[]
+    };
+    let emulator = LoggedChild::start_under(wrapper, "leg-emulator", "emulator", &args);
     std::thread::sleep(Duration::from_millis(300));
     emulator
 }

@@ -332,7 +332,9 @@ fn rollouts_on_a_lossy_bus_are_served_or_refused_never_lost() {
     let after = robot.first_jump();
     r.height_after_m = note_served(&mut r, &after);
     let (_, status) = ctl_status(&robot.name);
-    r.recovered = after.1.drives_moved() && status["mode"].as_str() != Some("fault");
+    r.recovered = after.1.drives_moved()
+        && status["mode"].as_str() != Some("fault")
+        && (r.height_after_m - r.height_lossless_m).abs() <= 0.3 * r.height_lossless_m + 0.005;
     println!(
         "report frame-loss {}",
         serde_json::to_string(&r).expect("serialisable")
@@ -349,21 +351,28 @@ fn rollouts_on_a_lossy_bus_are_served_or_refused_never_lost() {
         r.refusals,
         robot.logs()
     );
-    // Served means done: the drives moved as the policy said. Not how high the leg jumped:
-    // in the TCG guest 24–95 % of a rollout's thrust and flight cycles get no fresh TPDO even
-    // without loss (`stale_shares`; measured 2026-12-15, 33 rollouts in 3 runs), so the
-    // closed loop runs on readings up to 0.1 s old and the height varies from 0 (the leg
-    // folds) to nearly 4× the host's. The height over CAN is compared with the simulated backend's in
-    // `vcan_daemon`; here heights are reported, not judged.
+    // Served means done: the drives moved as the policy said, and the leg jumped. (This holds
+    // in the guest because the emulator runs SCHED_FIFO there, see `tests::start_emulator`;
+    // `stale_shares` reports how many thrust and flight cycles still saw the last readings.)
     assert_eq!(
         r.rollouts_unmoved,
         0,
         "served rollouts whose drives did not move\n{}",
         robot.logs()
     );
+    for h in &r.heights_m {
+        assert!(
+            *h > 0.01,
+            "a served rollout did not jump: {:?}\n{}",
+            r.heights_m,
+            robot.logs()
+        );
+    }
     assert!(
         r.recovered,
-        "after the loss the robot did not serve a rollout that moved, or faulted: {status}\n{}",
+        "after the loss: {} m, before {} m; status {status}\n{}",
+        r.height_after_m,
+        r.height_lossless_m,
         robot.logs()
     );
 }
@@ -408,10 +417,10 @@ fn the_bus_boots_through_lost_frames() {
         })
     );
     assert!(dropped > 0, "netem dropped nothing of {sent} frames");
-    // the drives moved as told; the height is reported only (see the test above)
     assert!(
-        facts.drives_moved(),
-        "the drives did not move: {:?}\n{}",
+        facts.drives_moved() && height(&metrics) > 0.01,
+        "no jump: {} m, the motors turned {:?} rad\n{}",
+        height(&metrics),
         facts.motor_travel_rad,
         robot.logs()
     );
