@@ -96,8 +96,9 @@ impl Robot {
         // heartbeats (every 100 ms) judged over 3 s, not 1 s, on both sides: one run of seven
         // (2026-12-15) faulted with "heartbeat lost" 1 s into a rollout while netem dropped 1 %,
         // i.e. ten heartbeats in a row gone, which independent 1 % loss does not do (≈ 1e-20):
-        // a stall of the TCG guest (no KVM, on a shared 2-core host). This test is about lost
-        // frames; a stalled guest is not what it measures.
+        // the emulator, which sends them, then ran at normal priority in the TCG guest and its
+        // answers lagged by up to 0.17 s (it runs SCHED_FIFO now, see `tests::start_emulator`).
+        // This test is about lost frames, not a stalled guest.
         let can = tests::guest_can_config(5000, 3000)
             .replace("heartbeat_timeout_ms = 1000", "heartbeat_timeout_ms = 3000");
         std::fs::write(config.path(), can).expect("written");
