@@ -132,8 +132,25 @@ fn a_state_file_that_cannot_be_written_is_a_fault() {
     let robot = unique_robot("unwritable");
     let _d = start(&robot, dir.path());
     ok(&["--robot", &robot, "enable"]);
+    // the daemon writes its state file on a thread of its own, after `ctl enable` returned:
+    // the directory goes once that write is done, so that the stop's write is the one to fail
+    let file = dir.path().join(format!("{robot}.state.toml"));
+    let deadline = std::time::Instant::now() + Duration::from_secs(5);
+    while !std::fs::read_to_string(&file).is_ok_and(|s| s.contains("mode = \"idle\"")) {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the state file never recorded the enable"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
     std::fs::remove_dir_all(dir.path()).expect("removed");
-    ok(&["--robot", &robot, "stop"]);
+    // the stop is applied; its write fails at once, and `ctl stop` may already see the fault
+    // when it reads the result (exit 1 with the fault named: CI, 2026-12-15) or not (exit 0)
+    let (code, out, err) = ctl(&["--robot", &robot, "stop"]);
+    assert!(
+        code == 0 || (code == 1 && format!("{out}{err}").contains("state file cannot be written")),
+        "ctl stop: {code} {out} {err}"
+    );
     let v = wait_ctl_status(&robot, Duration::from_secs(5), |v| v["mode"] == "fault");
     assert_eq!(v["reason"], "the state file cannot be written");
     assert!(
