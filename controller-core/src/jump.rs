@@ -210,12 +210,21 @@ pub struct JumpController {
 pub const JUMP_BASIS_PER_JOINT: usize = 5;
 
 /// The hand-made initial policy (paper, IV-A-2: "biased towards a trajectory with lift-off at
-/// the end of the policy execution"): the knee motor extends with a velocity that stays small
-/// for the first half of the thrust and then ramps up steeply, while the hip motor turns back at
-/// about half the knee's rate so that the foot stays under the hip (the crouch is φ_hip = α,
-/// φ_knee = −2α). On the default model the foot leaves the ground just before t_N with a jump of
-/// about 5 cm (the paper's initial jump: 47 mm). Weights at the basis centres 0, 75, 150, 225 and
-/// 300 ms: [`INITIAL_JUMP_THETA`].
+/// the end of the policy execution"): a small countermovement first (at the first basis centre
+/// the hip motor turns forward and the knee motor flexes at 1 rad/s), then the knee motor
+/// extends with a velocity that stays small for the first half of the thrust and ramps up
+/// steeply, while the hip motor turns back at about half the knee's rate so that the foot stays
+/// under the hip (the crouch is φ_hip = α, φ_knee = −2α). On the default model: a 42 mm jump
+/// with a 4 mm countermovement, lift-off 18 ms after t_N (the paper's initial jump on the robot:
+/// 47 mm). Weights at the basis centres 0, 75, 150, 225 and 300 ms: [`INITIAL_JUMP_THETA`].
+///
+/// Why the countermovement (added 2026-12-15; before, the first weights were 0 and the jump
+/// 31 mm with none): PI² is local (the paper, section I), and from a start without one, 2 of 5
+/// sessions stayed at shallow optima (countermovement 6 and 10 mm, 84 and 87 mm high). Across
+/// sessions the learned jump is the higher the deeper its countermovement (6 → 22 mm: 84 → 92
+/// mm), and CMA-ES with ten times the budget found 17 and 36 mm (101 and 114 mm, 2 sessions).
+/// Started from 0.5, 1 or 1.5 rad/s, every session learned one of 12–30 mm (learner/README.md,
+/// "The initial jump").
 pub fn initial_jump_policy(thrust_duration_s: f64) -> Policy {
     let basis = GaussianBasis::new(0.0, thrust_duration_s, JUMP_BASIS_PER_JOINT)
         .unwrap_or(GaussianBasis::constant());
@@ -233,7 +242,7 @@ pub fn initial_jump_policy(thrust_duration_s: f64) -> Policy {
 
 /// The initial policy's parameters: hip motor velocities then knee motor velocities, rad/s.
 pub const INITIAL_JUMP_THETA: [f64; 2 * JUMP_BASIS_PER_JOINT] =
-    [0.0, -0.3, -0.8, -2.8, -6.0, 0.0, 0.55, 1.65, 5.5, 12.0];
+    [1.0, -0.3, -0.8, -2.8, -6.0, -1.0, 0.55, 1.65, 5.5, 12.0];
 
 impl JumpController {
     /// A controller that will play `policy` (two dimensions: hip, knee) over the thrust.
@@ -564,7 +573,13 @@ mod tests {
         }
         assert_eq!(c.phase(), JumpPhase::Thrust);
         let cmd = c.step(&s, 1e-3);
-        assert!(cmd.w_des_radps.knee > 0.0, "the knee motor extends");
+        // the thrust begins with the initial policy's countermovement: the knee motor flexes
+        // and the hip motor turns forward (INITIAL_JUMP_THETA's first basis centre)
+        assert!(cmd.w_des_radps.knee < 0.0, "the knee motor flexes first");
+        assert!(
+            cmd.w_des_radps.hip > 0.0,
+            "the hip motor turns forward first"
+        );
         // the knee spring unloads while moving up: lift-off
         let mut air = s;
         air.motor_rad = air.joint_rad;

@@ -184,17 +184,17 @@ fn a_session_on_two_daemons_learns_the_policy_it_learns_on_one() {
 
 /// The vertical-jump results issue 11 asks of the default model (the actuator physics) for full
 /// sessions (30 updates, K = 10, 5 reused) with the noise shrinking by 0.9 per update, as
-/// `scripts/demo` learns it: every session at least 1.5× the initial jump, landing within
-/// 10 mm of its start, sliding at most 10 mm; a countermovement of at least 10 mm on average
-/// over the sessions (single sessions go lower: 6–22 mm in the demo's five); converged within
-/// 300 rollouts.
+/// `scripts/demo` learns it, all five of the demo's: every session at least 1.5× the initial
+/// jump, landing within 10 mm of its start, sliding at most 10 mm, lowering the body at least
+/// 10 mm before the push (its countermovement; seed 4 learned 6 mm before the initial jump got
+/// one of its own, `controller_core::jump::INITIAL_JUMP_THETA`); converged within 300 rollouts.
 #[test]
 fn full_sessions_with_a_decaying_noise_jump_high_and_land_where_they_started() {
     let dir = tempfile::tempdir().expect("a temp dir");
     let out = dir.path().join("run");
     let robot = unique_robot("decay");
     let v = session(
-        &["--sessions", "2", "--noise-decay", "0.9", "--seed", "1"],
+        &["--sessions", "5", "--noise-decay", "0.9", "--seed", "1"],
         &robot,
         &out,
     );
@@ -204,14 +204,12 @@ fn full_sessions_with_a_decaying_noise_jump_high_and_land_where_they_started() {
         let h = s["jump_height_m"].as_f64().expect("height");
         let dx = s["touchdown_offset_m"].as_f64().expect("offset");
         let slip = s["foot_slip_m"].as_f64().expect("slip");
+        let cm = s["countermovement_depth_m"].as_f64().expect("depth");
         assert!(h >= 1.5 * initial, "{h} vs initial {initial}");
         assert!(dx.abs() <= 0.010, "offset {dx} m");
         assert!(slip <= 0.010, "slid {slip} m");
+        assert!(cm >= 0.010, "countermovement {cm} m");
     }
-    let cm = v["final"]["countermovement_depth_m"]
-        .as_f64()
-        .expect("mean depth");
-    assert!(cm >= 0.010, "countermovement {cm} m on average");
     let converged = v["converged_at_rollout_max"].as_f64().expect("converged");
     assert!(converged <= 300.0, "{converged}");
 }

@@ -21,29 +21,37 @@ fn initial_leg_length(trace: &Path) -> f64 {
     dx.hypot(dz)
 }
 
-/// The jump's length measured from a trace CSV, m: the foot's x at its first contact after it
-/// left the ground (foot up by 5 mm, contact flag off), relative to its x where the thrust
-/// began.
+/// The jump's length measured from a trace CSV, m: the foot's x at touchdown (the first sample
+/// of the stopping phase), relative to its x where the thrust began; checked against the
+/// geometry: the foot was up by at least 5 mm in between, and is back within 1 mm of the ground
+/// there. (Not the first sample with the contact flag after lift-off: the flag is estimated
+/// from the spring deflection and flickers while the springs ring early in the flight — one
+/// such sample with the foot 6.7 mm up, 2026-12-15.)
 fn jump_length(trace: &Path) -> f64 {
     let t = Csv::load(trace);
-    let (ph, contact, xf, zf) = (
-        t.index("phase"),
-        t.index("contact"),
-        t.index("x_foot"),
-        t.index("z_foot"),
-    );
+    let (ph, xf, zf) = (t.index("phase"), t.index("x_foot"), t.index("z_foot"));
     let start = t
         .rows
         .iter()
         .position(|r| r[ph] == f64::from(phase::THRUST))
         .expect("a thrust");
     let (x_th, ground) = (t.rows[start][xf], t.rows[start][zf]);
-    let up = (start..t.rows.len())
-        .find(|&i| t.rows[i][contact] == 0.0 && t.rows[i][zf] - ground >= 0.005)
-        .expect("the foot leaves the ground");
-    let down = (up..t.rows.len())
-        .find(|&i| t.rows[i][contact] != 0.0)
-        .expect("the foot lands");
+    let down = (start..t.rows.len())
+        .find(|&i| t.rows[i][ph] == f64::from(phase::STOPPING))
+        .expect("a touchdown");
+    let highest = t.rows[start..down]
+        .iter()
+        .map(|r| r[zf] - ground)
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        highest >= 0.005,
+        "the foot never left the ground: {highest} m"
+    );
+    let at = t.rows[down][zf] - ground;
+    assert!(
+        at.abs() <= 0.001,
+        "touchdown with the foot {at} m above the ground"
+    );
     t.rows[down][xf] - x_th
 }
 
