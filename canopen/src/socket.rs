@@ -191,7 +191,7 @@ impl SocketBus {
             revents: 0,
         };
         // at least 1 ms unless zero: poll counts whole milliseconds
-        let ms = timeout.as_micros().div_ceil(1000).min(i32::MAX as u128) as i32;
+        let ms = timeout.as_nanos().div_ceil(1_000_000).min(i32::MAX as u128) as i32;
         // SAFETY: `fd` is one valid pollfd for the duration of the call, and the count says one.
         let n = unsafe { libc::poll(&mut fd, 1, ms) };
         if n < 0 {
@@ -201,6 +201,14 @@ impl SocketBus {
             } else {
                 Err(SocketBusError::Recv(e))
             };
+        }
+        if fd.revents & (libc::POLLHUP | libc::POLLNVAL) != 0 {
+            // not on a raw CAN socket that is open; an error, so that no caller spins on it
+            return Err(SocketBusError::Recv(io::Error::other(std::format!(
+                "poll on `{}`: revents {:#x}",
+                self.iface,
+                fd.revents
+            ))));
         }
         Ok(n > 0 && fd.revents & (libc::POLLIN | libc::POLLERR) != 0)
     }

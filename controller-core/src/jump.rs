@@ -211,12 +211,15 @@ pub const JUMP_BASIS_PER_JOINT: usize = 5;
 
 /// The hand-made initial policy (paper, IV-A-2: "biased towards a trajectory with lift-off at
 /// the end of the policy execution"): a small countermovement first (at the first basis centre
-/// the hip motor turns forward and the knee motor flexes at 1 rad/s), then the knee motor
-/// extends with a velocity that stays small for the first half of the thrust and ramps up
-/// steeply, while the hip motor turns back at about half the knee's rate so that the foot stays
-/// under the hip (the crouch is φ_hip = α, φ_knee = −2α). On the default model: a 42 mm jump
-/// with a 4 mm countermovement, lift-off 18 ms after t_N (the paper's initial jump on the robot:
-/// 47 mm). Weights at the basis centres 0, 75, 150, 225 and 300 ms: [`INITIAL_JUMP_THETA`].
+/// the weights are +1 rad/s for the hip motor and −1 rad/s for the knee, which flexes at
+/// ≈ 0.94 rad/s through the normalised basis), then the knee motor extends with a velocity that
+/// stays small for the first half of the thrust and ramps up steeply, while the hip motor turns
+/// back at about half the knee's rate so that the foot stays under the hip (the crouch is
+/// φ_hip = α, φ_knee = −2α). On the default model: a 42 mm jump with a 4 mm countermovement,
+/// lift-off 18 ms after t_N, touchdown 26 mm from where it started (on the hardware twin 78 mm;
+/// without the countermovement 10 and 39 mm: mind the rig's horizontal travel on the robot).
+/// The paper's initial jump on the robot: 47 mm. Weights at the basis centres 0, 75, 150, 225
+/// and 300 ms: [`INITIAL_JUMP_THETA`].
 ///
 /// Why the countermovement (added 2026-12-15; before, the first weights were 0 and the jump
 /// 31 mm with none): PI² is local (the paper, section I), and from a start without one, 2 of 5

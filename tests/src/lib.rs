@@ -379,8 +379,13 @@ pub fn start_emulator(sync_timeout_ms: u32, extra: &[&str]) -> LoggedChild {
     } else {
         &[]
     };
-    let emulator = LoggedChild::start_under(wrapper, "leg-emulator", "emulator", &args);
+    let mut emulator = LoggedChild::start_under(wrapper, "leg-emulator", "emulator", &args);
     std::thread::sleep(Duration::from_millis(300));
+    assert!(
+        !emulator.exited(),
+        "the emulator exited at once (under {wrapper:?})\n{}",
+        emulator.log()
+    );
     emulator
 }
 

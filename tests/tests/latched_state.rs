@@ -133,7 +133,8 @@ fn a_state_file_that_cannot_be_written_is_a_fault() {
     let _d = start(&robot, dir.path());
     ok(&["--robot", &robot, "enable"]);
     // the daemon writes its state file on a thread of its own, after `ctl enable` returned:
-    // the directory goes once that write is done, so that the stop's write is the one to fail
+    // the directory goes once the file records the enable, so that the stop's write fails
+    // (or, if the enable's write had not yet synced the directory, that one: either faults)
     let file = dir.path().join(format!("{robot}.state.toml"));
     let deadline = std::time::Instant::now() + Duration::from_secs(5);
     while !std::fs::read_to_string(&file).is_ok_and(|s| s.contains("mode = \"idle\"")) {

@@ -200,7 +200,9 @@ fn full_sessions_with_a_decaying_noise_jump_high_and_land_where_they_started() {
     );
     assert_eq!(v["noise_decay"], 0.9);
     let initial = v["initial"]["jump_height_m"].as_f64().expect("height");
-    for s in v["final_per_session"].as_array().expect("sessions") {
+    let sessions = v["final_per_session"].as_array().expect("sessions");
+    assert_eq!(sessions.len(), 5);
+    for s in sessions {
         let h = s["jump_height_m"].as_f64().expect("height");
         let dx = s["touchdown_offset_m"].as_f64().expect("offset");
         let slip = s["foot_slip_m"].as_f64().expect("slip");

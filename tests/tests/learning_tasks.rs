@@ -23,10 +23,12 @@ fn initial_leg_length(trace: &Path) -> f64 {
 
 /// The jump's length measured from a trace CSV, m: the foot's x at touchdown (the first sample
 /// of the stopping phase), relative to its x where the thrust began; checked against the
-/// geometry: the foot was up by at least 5 mm in between, and is back within 1 mm of the ground
-/// there. (Not the first sample with the contact flag after lift-off: the flag is estimated
-/// from the spring deflection and flickers while the springs ring early in the flight — one
-/// such sample with the foot 6.7 mm up, 2026-12-15.)
+/// geometry: the foot was up by at least 5 mm in between, and is back on the ground there
+/// (between 5 mm below and 3 mm above where it stood loaded: the contact model lets a standing
+/// foot sink ≈ 1 mm). This is the learner's touchdown rule, so `reached_m` equals it exactly;
+/// the geometric checks are the independent part. (Not the first sample with the contact flag
+/// after lift-off: the flag is estimated from the spring deflection and flickers while the
+/// springs ring early in the flight — one such sample with the foot 6.7 mm up, 2026-12-15.)
 fn jump_length(trace: &Path) -> f64 {
     let t = Csv::load(trace);
     let (ph, xf, zf) = (t.index("phase"), t.index("x_foot"), t.index("z_foot"));
@@ -49,8 +51,8 @@ fn jump_length(trace: &Path) -> f64 {
     );
     let at = t.rows[down][zf] - ground;
     assert!(
-        at.abs() <= 0.001,
-        "touchdown with the foot {at} m above the ground"
+        (-0.005..=0.003).contains(&at),
+        "touchdown with the foot {at} m above where it stood"
     );
     t.rows[down][xf] - x_th
 }

@@ -12,6 +12,7 @@
 //!
 //! Ignored on the host (no AF_CAN, no netem there); the harness runs them with `--ignored`.
 
+use shm_schema::phase;
 use std::process::Command;
 use std::time::{Duration, Instant};
 use tests::{LoggedChild, ctl, ctl_status, learner, unique_robot};
@@ -170,7 +171,8 @@ impl Robot {
 /// What a served rollout's trace (CSV of `learner eval --trace`) shows.
 #[derive(Debug, Clone, Copy)]
 struct TraceFacts {
-    /// How far each motor turned (hip, knee), rad: the drives followed the targets.
+    /// How far each motor turned during the thrust (hip, knee), rad: the drives followed the
+    /// policy's targets.
     motor_travel_rad: [f64; 2],
     /// The share of thrust and flight cycles whose readings (base, joints, motors) were all
     /// the previous cycle's: no fresh TPDO came. What the guest's timing does to the loop.
@@ -195,9 +197,12 @@ impl TraceFacts {
                 .position(|n| *n == name)
                 .unwrap_or_else(|| panic!("no column `{name}` in the trace: {names:?}"))
         };
+        let ph = col("phase");
+        let thrust = |r: &&Vec<f64>| r[ph] == f64::from(phase::THRUST);
         let travel = |i: usize| {
             let (lo, hi) = rows
                 .iter()
+                .filter(thrust)
                 .map(|r| r[i])
                 .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
                     (lo.min(v), hi.max(v))
@@ -205,10 +210,13 @@ impl TraceFacts {
             (hi - lo).max(0.0)
         };
         let readings = ["x", "z", "q_hip", "q_knee", "phi_mot_hip", "phi_mot_knee"].map(col);
-        let phase = col("phase");
         let moving: Vec<bool> = rows
             .windows(2)
-            .filter(|w| matches!(w[1][phase] as i64, 1 | 2))
+            .filter(|w| {
+                [phase::THRUST, phase::FLIGHT]
+                    .map(f64::from)
+                    .contains(&w[1][ph])
+            })
             .map(|w| readings.iter().all(|&i| w[0][i] == w[1][i]))
             .collect();
         TraceFacts {
@@ -217,15 +225,16 @@ impl TraceFacts {
         }
     }
 
-    /// Both motors turned by at least 0.1 rad (the jump's thrust turns them by ≈ 0.5 rad): the
-    /// drives did what they were told.
+    /// Both motors turned by at least 0.1 rad during the thrust (it turns them by ≈ 0.45 and 0.66 rad
+    /// in the guest): the drives did what they were told.
     fn drives_moved(&self) -> bool {
         self.motor_travel_rad.iter().all(|t| *t >= 0.1)
     }
 }
 
 /// Copies a served rollout's trace to `$VM_CAN_TEST_ARTIFACTS` (`scripts/vm-can-test --keep`
-/// keeps them), numbered per robot, when that is set.
+/// keeps them) as `<robot>-<n>.csv`, n counting the test binary's served rollouts, when that
+/// is set.
 fn keep_trace(robot: &str, trace: &std::path::Path) {
     static SERVED: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
     let Some(dir) = std::env::var_os("VM_CAN_TEST_ARTIFACTS") else {
@@ -297,6 +306,12 @@ fn rollouts_on_a_lossy_bus_are_served_or_refused_never_lost() {
     };
     let clean = robot.first_jump();
     r.height_lossless_m = note_served(&mut r, &clean);
+    assert!(
+        r.height_lossless_m > 0.01,
+        "no jump before the loss: {} m\n{}",
+        r.height_lossless_m,
+        robot.logs()
+    );
     let loss = Loss::start(PERCENT);
     for _ in 0..ROLLOUTS {
         r.rollouts_requested += 1;

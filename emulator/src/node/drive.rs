@@ -579,6 +579,10 @@ impl Node for DriveNode {
     fn stats(&self) -> NodeStats {
         self.comm.stats
     }
+
+    fn has_unsent(&self) -> bool {
+        self.comm.has_unsent()
+    }
 }
 
 #[cfg(test)]

@@ -293,4 +293,8 @@ impl Node for EncoderNode {
     fn stats(&self) -> NodeStats {
         self.comm.stats
     }
+
+    fn has_unsent(&self) -> bool {
+        self.comm.has_unsent()
+    }
 }

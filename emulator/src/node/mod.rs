@@ -181,4 +181,8 @@ pub trait Node {
 
     /// Its counters.
     fn stats(&self) -> NodeStats;
+
+    /// Whether frames it queued are still waiting for room on the bus (the transmit queue
+    /// was full at the last poll).
+    fn has_unsent(&self) -> bool;
 }

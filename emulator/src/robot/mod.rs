@@ -213,6 +213,11 @@ impl Emulator {
         &self.encoder
     }
 
+    /// Whether some node's frames wait for room on the bus (see [`Node::has_unsent`]).
+    pub fn has_unsent(&self) -> bool {
+        self.drives.iter().any(Node::has_unsent) || self.encoder.has_unsent()
+    }
+
     /// SYNCs handled, i.e. simulator ticks.
     pub fn syncs(&self) -> u64 {
         self.syncs

@@ -1,9 +1,10 @@
 //! The `leg-emulator` process: the emulator on a SocketCAN interface until SIGINT/SIGTERM.
 //!
-//! Not a real-time process: each turn receives everything pending (non-blocking), hands it to
-//! the emulator with the time, polls the nodes, logs what happened, and waits up to 1 ms for
-//! the next frame (poll(2): a SYNC wakes it at once, where a sleep between non-blocking reads
-//! would first wait out its timer).
+//! No real-time code of its own (the vcan tests run it under `chrt -f 85` in their guest): each
+//! turn receives everything pending (non-blocking), hands it to the emulator with the time,
+//! polls the nodes, logs what happened, and waits up to 1 ms for the next frame (poll(2): a
+//! SYNC wakes it at once, where a sleep between non-blocking reads would first wait out its
+//! timer), or 100 µs while answers wait for room in a full transmit queue.
 //! The robot's time is the master's SYNC, not this loop's, so a late turn only delays
 //! answers, it does not change the physics.
 
@@ -19,6 +20,8 @@ use super::{Emulator, EmulatorConfig, EmulatorError};
 /// How long a turn waits for a frame when there is nothing to do (a frame ends the wait at
 /// once; the nodes' timers — heartbeats, watchdogs — need a turn at least this often).
 const IDLE: Duration = Duration::from_millis(1);
+/// How long a turn sleeps while answers wait for room in a full transmit queue.
+const RETRY: Duration = Duration::from_micros(100);
 /// Bus errors logged one by one before they are only counted.
 const LOGGED_BUS_ERRORS: u64 = 20;
 
@@ -101,7 +104,10 @@ pub fn run_on_socketcan(config: EmulatorConfig, iface: &str) -> Result<(), RunEr
         for event in emulator.take_events() {
             eprintln!("leg-emulator: {event}");
         }
-        if !busy && let Err(error) = bus.wait_readable(IDLE) {
+        if emulator.has_unsent() {
+            // the transmit queue was full: try again soon, not after the next frame
+            std::thread::sleep(RETRY);
+        } else if !busy && let Err(error) = bus.wait_readable(IDLE) {
             errors.note("wait", &error);
             std::thread::sleep(IDLE);
         }
