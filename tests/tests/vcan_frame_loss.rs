@@ -225,8 +225,8 @@ impl TraceFacts {
         }
     }
 
-    /// Both motors turned by at least 0.1 rad during the thrust (it turns them by ≈ 0.45 and 0.66 rad
-    /// in the guest): the drives did what they were told.
+    /// Both motors turned by at least 0.1 rad during the thrust (≈ 0.45 and 0.66 rad in the
+    /// guest): the drives did what they were told.
     fn drives_moved(&self) -> bool {
         self.motor_travel_rad.iter().all(|t| *t >= 0.1)
     }
