@@ -353,8 +353,17 @@ pub fn vcan_iface() -> String {
 /// defaults are tested to the cycle on the in-memory bus (`emulator/tests/`,
 /// `emulator/tests/can_backend_with_emulator.rs`).
 pub fn guest_can_config(tpdo_timeout_cycles: u32, drive_consumer_ms: u32) -> String {
+    guest_can_config_with(tpdo_timeout_cycles, drive_consumer_ms, 1000)
+}
+
+/// As [`guest_can_config`], with the master's heartbeat consumer time `heartbeat_timeout_ms`.
+pub fn guest_can_config_with(
+    tpdo_timeout_cycles: u32,
+    drive_consumer_ms: u32,
+    heartbeat_timeout_ms: u32,
+) -> String {
     format!(
-        "[can]\ntpdo_timeout_cycles = {tpdo_timeout_cycles}\nheartbeat_timeout_ms = 1000\nboot_timeout_ms = 30000\nsdo_timeout_ms = 2000\ndrive_consumer_ms = {drive_consumer_ms}\n"
+        "[can]\ntpdo_timeout_cycles = {tpdo_timeout_cycles}\nheartbeat_timeout_ms = {heartbeat_timeout_ms}\nboot_timeout_ms = 30000\nsdo_timeout_ms = 2000\ndrive_consumer_ms = {drive_consumer_ms}\n"
     )
 }
 

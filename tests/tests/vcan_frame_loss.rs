@@ -100,8 +100,7 @@ impl Robot {
         // the emulator, which sends them, then ran at normal priority in the TCG guest and its
         // answers lagged by up to 0.17 s (it runs SCHED_FIFO now, see `tests::start_emulator`).
         // This test is about lost frames, not a stalled guest.
-        let can = tests::guest_can_config(5000, 3000)
-            .replace("heartbeat_timeout_ms = 1000", "heartbeat_timeout_ms = 3000");
+        let can = tests::guest_can_config_with(5000, 3000, 3000);
         std::fs::write(config.path(), can).expect("written");
         let state = tests::idle_state_dir(&name);
         let daemon = tests::start_can_daemon("daemon", &name, config.path(), state.path());
@@ -181,22 +180,8 @@ struct TraceFacts {
 
 impl TraceFacts {
     fn of(path: &std::path::Path) -> TraceFacts {
-        let text = std::fs::read_to_string(path).unwrap_or_default();
-        let mut lines = text.lines();
-        let names: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
-        let rows: Vec<Vec<f64>> = lines
-            .map(|l| {
-                l.split(',')
-                    .map(|v| v.parse().unwrap_or(f64::NAN))
-                    .collect()
-            })
-            .collect();
-        let col = |name: &str| {
-            names
-                .iter()
-                .position(|n| *n == name)
-                .unwrap_or_else(|| panic!("no column `{name}` in the trace: {names:?}"))
-        };
+        let t = tests::Csv::load(path);
+        let (rows, col) = (&t.rows, |name: &str| t.index(name));
         let ph = col("phase");
         let thrust = |r: &&Vec<f64>| r[ph] == f64::from(phase::THRUST);
         let travel = |i: usize| {

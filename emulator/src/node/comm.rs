@@ -203,13 +203,13 @@ impl Comm {
         lost
     }
 
-    /// Hands the queued frames to the bus until it is empty or the bus would block (the
-    /// rest waits for the next call). A silent node drops them instead.
     /// Whether queued frames wait for room on the bus.
     pub fn has_unsent(&self) -> bool {
         !self.outbox.is_empty()
     }
 
+    /// Hands the queued frames to the bus until it is empty or the bus would block (the
+    /// rest waits for the next call). A silent node drops them instead.
     pub fn flush<B: CanBus>(&mut self, bus: &mut B) -> Result<(), B::Error> {
         if self.faults.silent {
             let silenced = self.outbox.len();
