@@ -8,6 +8,7 @@ pub mod eta;
 pub mod hop;
 pub mod jump;
 pub mod kinematics;
+pub mod motion;
 pub mod policy;
 pub mod safety;
 pub mod sea;

@@ -81,6 +81,18 @@ impl SeaGains {
         }
     }
 
+    /// Gains of the slow motions outside a rollout ([`crate::motion`]): K_p = 100 Nm/rad, K_d =
+    /// 10 Nm·s/rad. Not the paper's: chosen on the simulated robot, where the default gains let
+    /// the leg run up to 1.8× the setpoint's rate while lowering under its weight (these: 1.24×,
+    /// `rt-daemon/tests/start_pose_and_hold.rs` prints it).
+    pub fn slow_motion() -> Self {
+        Self {
+            kp_nm_per_rad: 100.0,
+            kd_nms_per_rad: 10.0,
+            ..Self::default()
+        }
+    }
+
     /// Desired joint torque of the position mode, Nm.
     pub fn position_torque(&self, s: &SeaState, target_rad: f64, feedforward_nm: f64) -> f64 {
         self.kp_nm_per_rad * (target_rad - s.joint_rad) - self.kd_nms_per_rad * s.joint_vel_radps

@@ -129,17 +129,33 @@ pub enum SimError {
     Unreachable,
 }
 
+/// Where the simulated leg is when a rollout starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SimStart {
+    /// Placed at the task's start pose, at rest (learning: every rollout starts the same).
+    #[default]
+    Placed,
+    /// Left where the last tick put it, as a robot would be (the start-pose gate then brings
+    /// it to the start posture, or rejects the rollout).
+    AsLeft,
+}
+
 /// The in-process simulator as a backend.
 #[derive(Debug, Clone)]
 pub struct SimBackend {
     /// The simulator (public: tests and the daemon reset and inspect it).
     pub sim: Simulator,
+    /// Where a rollout starts.
+    pub start: SimStart,
 }
 
 impl SimBackend {
-    /// Wraps a simulator.
+    /// Wraps a simulator that places the leg at each rollout's start pose.
     pub fn new(sim: Simulator) -> Self {
-        Self { sim }
+        Self {
+            sim,
+            start: SimStart::Placed,
+        }
     }
 }
 
@@ -158,6 +174,9 @@ impl Backend for SimBackend {
 
     fn prepare(&mut self, pose: &StartPose, compensation_force_n: f64) -> Result<(), SimError> {
         self.sim.set_compensation_force(compensation_force_n);
+        if self.start == SimStart::AsLeft {
+            return Ok(());
+        }
         let state = match *pose {
             StartPose::Standing {
                 height_m,

@@ -15,7 +15,7 @@ pub mod sim;
 pub mod trace_csv;
 
 /// `rt-daemon --version`: this crate's version and the IPC schema it speaks, e.g. `0.1.0 (IPC
-/// schema 7)` (clap's `#[command(version = rt_daemon::VERSION_WITH_SCHEMA)]`).
+/// schema 8)` (clap's `#[command(version = rt_daemon::VERSION_WITH_SCHEMA)]`).
 /// `scripts/scarleth-link` on the robot PC reads the schema from it to name the services it
 /// bridges, so the ` (IPC schema N)` part is an interface ([`shm_schema::version_with_schema`]).
 pub const VERSION_WITH_SCHEMA: &str = shm_schema::version_with_schema!();

@@ -138,14 +138,50 @@ enum CtlAction {
         #[arg(long, default_value_t = 500)]
         interval_ms: u64,
     },
-    /// Abort the rollout, ramp the motors to zero and disable the drives (any client may).
+    /// Abort the rollout and hold the leg where it comes to rest, drives enabled (any client
+    /// may). Enable to run again.
     Stop,
-    /// Emergency stop: quick stop now, latched until reset (any client may).
+    /// Emergency stop: quick stop now, latched until reset (any client may). On the EPOS2 the
+    /// drives then switch their power stage off: the leg is not held.
     Estop,
     /// Clear latched faults and the e-stop; the drives stay disabled until enable.
     Reset,
     /// Enable the drives again (refused while a fault is latched).
     Enable,
+    /// Hold the leg's current pose, drives enabled (no rollouts until enable).
+    Hold,
+    /// Ramp the motors to zero and disable the drives: the leg is let go and drops.
+    Disable,
+    /// Move slowly to the standing pose ([motion] stand_height_m), then hold it.
+    Stand {
+        /// How long to wait for the leg to arrive, s.
+        #[arg(long, default_value_t = 20.0)]
+        wait_s: f64,
+    },
+    /// Move slowly to the rest pose ([motion] rest_rad), then hold it.
+    Lower {
+        /// How long to wait for the leg to arrive, s.
+        #[arg(long, default_value_t = 20.0)]
+        wait_s: f64,
+    },
+    /// Move one joint slowly (a direction check), the other held; then hold.
+    Jog {
+        /// The joint.
+        #[arg(long, value_enum)]
+        joint: JogJointArg,
+        /// Joint velocity, rad/s (bounded by [motion] jog_max_radps).
+        #[arg(long, allow_negative_numbers = true)]
+        velocity: f64,
+        /// How long, s (bounded by [motion] jog_max_s).
+        #[arg(long = "for")]
+        for_s: f64,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum JogJointArg {
+    Hip,
+    Knee,
 }
 
 #[global_allocator]
@@ -288,6 +324,8 @@ fn ctl(
     };
     let format = if json { Format::Json } else { Format::Text };
     let timeout = std::time::Duration::from_millis(timeout_ms.clamp(1, 60_000));
+    let simple = |k| shm_schema::Command::new(k, 0);
+    let mut motion_wait = 20.0;
     let kind = match action {
         CtlAction::Status { watch, interval_ms } => {
             let watch =
@@ -296,12 +334,43 @@ fn ctl(
                 rt_daemon::ctl::status(&robot, format, watch, timeout, timing) as u8,
             );
         }
-        CtlAction::Stop => shm_schema::CommandKind::Stop,
-        CtlAction::Estop => shm_schema::CommandKind::EStop,
-        CtlAction::Reset => shm_schema::CommandKind::Reset,
-        CtlAction::Enable => shm_schema::CommandKind::Enable,
+        CtlAction::Stop => simple(shm_schema::CommandKind::Stop),
+        CtlAction::Estop => simple(shm_schema::CommandKind::EStop),
+        CtlAction::Reset => simple(shm_schema::CommandKind::Reset),
+        CtlAction::Enable => simple(shm_schema::CommandKind::Enable),
+        CtlAction::Hold => simple(shm_schema::CommandKind::Hold),
+        CtlAction::Disable => simple(shm_schema::CommandKind::Disable),
+        CtlAction::Stand { wait_s } => {
+            motion_wait = wait_s;
+            simple(shm_schema::CommandKind::Stand)
+        }
+        CtlAction::Lower { wait_s } => {
+            motion_wait = wait_s;
+            simple(shm_schema::CommandKind::Lower)
+        }
+        CtlAction::Jog {
+            joint,
+            velocity,
+            for_s,
+        } => {
+            if !(velocity.is_finite() && for_s.is_finite() && for_s >= 0.0) {
+                eprintln!(
+                    "rt-daemon ctl: jog: --velocity must be finite and --for a finite number of seconds ≥ 0"
+                );
+                return ExitCode::from(Outcome::Fault as u8);
+            }
+            motion_wait = for_s + 5.0;
+            let joint = match joint {
+                JogJointArg::Hip => shm_schema::JogJoint::Hip,
+                JogJointArg::Knee => shm_schema::JogJoint::Knee,
+            };
+            shm_schema::Command::jog(joint, velocity, for_s, 0)
+        }
     };
-    ExitCode::from(rt_daemon::ctl::command(&robot, kind, format, timeout, timing) as u8)
+    let motion_wait = std::time::Duration::from_secs_f64(motion_wait.clamp(0.0, 600.0));
+    ExitCode::from(
+        rt_daemon::ctl::command(&robot, kind, format, timeout, motion_wait, timing) as u8,
+    )
 }
 
 /// `rt-daemon probe …`: its own exit codes (0 fits, 1 does not, 2 no bus or a bad config).

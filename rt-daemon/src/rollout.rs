@@ -52,8 +52,12 @@ pub fn run(
             outcome,
             faults,
             samples: n,
+            rejection,
         } = exec.tick(&mut samples)?
         {
+            if let Some(r) = rejection {
+                return Err(RolloutError::Rejected(r));
+            }
             samples.truncate(n);
             return Ok(RolloutResult {
                 outcome,

@@ -13,7 +13,7 @@ mod request;
 mod status;
 mod trace;
 
-pub use command::{Command, CommandKind};
+pub use command::{Command, CommandKind, JogJoint};
 pub use names::{
     MAX_ROBOT_NAME, MAX_SERVICE_NAME, NameError, Service, service_name, trace_service_name,
 };
@@ -21,21 +21,23 @@ pub use request::{
     MAX_PARAMS, RejectReason, Rejection, RolloutRequest, SettingsRange, Task, TaskSettings,
     ValidRequest,
 };
-pub use status::{CommandStats, LoopStats, Mode, ModeReason, Status};
+pub use status::{CommandStats, LoopStats, Mode, ModeReason, MotionKind, Status};
 pub use trace::{MAX_TRACE_SAMPLES, Outcome, TraceHeader, TraceSample, phase};
 
 /// Version of the message layout; part of every service name and every message, so that a
-/// daemon and a learner built from different schemas never exchange data. (7: the status
-/// carries the backend fault's details and the faulted drive's error history,
-/// [`Status::backend_fault_detail`] and [`Status::backend_fault_history`].)
-pub const SCHEMA_VERSION: u32 = 7;
+/// daemon and a learner built from different schemas never exchange data. (8: the operator's
+/// motion commands with their arguments in [`Command`], the status's pose and motion
+/// ([`Status::joint_rad`], [`Status::motion`]), the start-pose rejections
+/// ([`RejectReason::StartPoseNotReached`] and after it); 7: the status carries the backend
+/// fault's details and the faulted drive's error history.)
+pub const SCHEMA_VERSION: u32 = 8;
 
 /// [`SCHEMA_VERSION`] as a string literal, for `concat!` ([`version_with_schema!`]); checked
 /// against it at compile time.
 #[macro_export]
 macro_rules! schema_version_text {
     () => {
-        "7"
+        "8"
     };
 }
 
@@ -47,7 +49,7 @@ const _: () = assert!(
     "schema_version_text! must be SCHEMA_VERSION"
 );
 
-/// The calling crate's version and the schema it speaks, `0.1.0 (IPC schema 7)`: the binaries'
+/// The calling crate's version and the schema it speaks, `0.1.0 (IPC schema 8)`: the binaries'
 /// `--version` (clap's `version = …`). `scripts/scarleth-link` reads the schema from it to name
 /// the services it bridges, so the text `(IPC schema N)` is an interface.
 #[macro_export]

@@ -95,7 +95,7 @@ pub fn service_name(
 }
 
 /// The trace service of client `client_id` of `robot`: `<robot>/v<V>/rollout-trace/<16 hex
-/// digits>`, e.g. `leg0/v7/rollout-trace/00000000deadbeef`.
+/// digits>`, e.g. `leg0/v8/rollout-trace/00000000deadbeef`.
 pub fn trace_service_name(
     robot: &str,
     client_id: u64,
@@ -134,7 +134,7 @@ mod tests {
     #[test]
     fn names_carry_robot_and_version() {
         let n = service_name("leg0", Service::RolloutRequest).expect("valid");
-        assert_eq!(n.as_str(), "leg0/v7/rollout-request");
+        assert_eq!(n.as_str(), "leg0/v8/rollout-request");
         assert_eq!(service_name("", Service::Status), Err(NameError::RobotName));
         assert_eq!(
             service_name("leg/0", Service::Status),
@@ -144,12 +144,12 @@ mod tests {
         let long = core::str::from_utf8(&bytes).expect("ASCII");
         assert!(service_name(long, Service::RolloutRequest).is_ok());
         let t = trace_service_name(long, u64::MAX).expect("the longest fits");
-        assert!(t.ends_with("/v7/rollout-trace/ffffffffffffffff"), "{t}");
+        assert!(t.ends_with("/v8/rollout-trace/ffffffffffffffff"), "{t}");
         assert_eq!(
             trace_service_name("leg0", 0xdead_beef)
                 .expect("valid")
                 .as_str(),
-            "leg0/v7/rollout-trace/00000000deadbeef"
+            "leg0/v8/rollout-trace/00000000deadbeef"
         );
     }
 }

@@ -194,6 +194,19 @@ pub enum RejectReason {
     UnknownFlags = 10,
     /// Not a rollout: the answer to a [`RolloutRequest::PROBE`] (nothing ran).
     Probe = 11,
+    /// The leg did not reach the task's start posture within the daemon's time limit (it
+    /// moved toward it slowly; the thrust never started). Detail: the joints' errors (target −
+    /// measured) in mrad, hip in bits 0–15 and knee in bits 16–31, each an `i16`
+    /// ([`Rejection::start_pose`]).
+    StartPoseNotReached = 12,
+    /// The hop starts hanging with its foot above the ground, which the robot cannot get to
+    /// by itself, and the measured base height is not there. Detail: the measured and the
+    /// needed base height in mm, bits 0–15 and 16–31, each an `i16` ([`Rejection::heights`]).
+    HangingStartMissing = 13,
+    /// A jump starts standing, and with the joints at the start posture the base is not at
+    /// the start height (the foot is not on the ground). Detail as for
+    /// [`RejectReason::HangingStartMissing`].
+    BaseNotAtStartHeight = 14,
 }
 
 impl RejectReason {
@@ -212,6 +225,9 @@ impl RejectReason {
             9 => RejectReason::Stale,
             10 => RejectReason::UnknownFlags,
             11 => RejectReason::Probe,
+            12 => RejectReason::StartPoseNotReached,
+            13 => RejectReason::HangingStartMissing,
+            14 => RejectReason::BaseNotAtStartHeight,
             _ => return None,
         })
     }
@@ -262,10 +278,46 @@ impl Rejection {
         }
     }
 
+    /// A [`RejectReason::StartPoseNotReached`] rejection with the joints' errors, rad.
+    pub fn start_pose(hip_error_rad: f64, knee_error_rad: f64) -> Self {
+        Self {
+            reason: RejectReason::StartPoseNotReached,
+            detail: pack_i16(hip_error_rad * 1e3, knee_error_rad * 1e3),
+        }
+    }
+
+    /// A rejection for a base height: `reason` is [`RejectReason::HangingStartMissing`] or
+    /// [`RejectReason::BaseNotAtStartHeight`]; heights in m.
+    pub fn base_height(reason: RejectReason, measured_m: f64, needed_m: f64) -> Self {
+        Self {
+            reason,
+            detail: pack_i16(measured_m * 1e3, needed_m * 1e3),
+        }
+    }
+
+    /// The two numbers of a [`Rejection::start_pose`] (rad) or [`Rejection::base_height`] (m)
+    /// detail, in that order.
+    pub fn pair(detail: u32) -> (f64, f64) {
+        let lo = (detail & 0xFFFF) as u16 as i16;
+        let hi = (detail >> 16) as u16 as i16;
+        (f64::from(lo) * 1e-3, f64::from(hi) * 1e-3)
+    }
+
     /// The setting a [`RejectReason::SettingOutOfRange`] detail names.
     pub fn setting_name(detail: u32) -> &'static str {
         SETTING_NAMES.get(detail as usize).copied().unwrap_or("?")
     }
+}
+
+/// Two numbers, rounded and saturated to `i16`, as one word (the first in bits 0–15).
+fn pack_i16(first: f64, second: f64) -> u32 {
+    let one = |v: f64| {
+        let v = if v.is_finite() { v } else { 0.0 };
+        // rounded half away from zero (`as` truncates, and saturates)
+        let r = if v >= 0.0 { v + 0.5 } else { v - 0.5 };
+        r.clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16 as u16 as u32
+    };
+    one(first) | one(second) << 16
 }
 
 impl core::fmt::Display for Rejection {
@@ -310,6 +362,27 @@ impl core::fmt::Display for Rejection {
             RejectReason::NoClient => write!(f, "the request names no client (client_id 0)"),
             RejectReason::UnknownFlags => write!(f, "unknown request flags {d:#x}"),
             RejectReason::Probe => write!(f, "a probe of the way to this client (nothing ran)"),
+            RejectReason::StartPoseNotReached => {
+                let (hip, knee) = Self::pair(d);
+                write!(
+                    f,
+                    "the leg did not reach the start posture in time (hip off by {hip:+.3} rad, knee by {knee:+.3} rad; nothing was played): a blocked or folded leg? check it, bring it near with `ctl stand`, enable, and send again"
+                )
+            }
+            RejectReason::HangingStartMissing => {
+                let (z, needed) = Self::pair(d);
+                write!(
+                    f,
+                    "the hop starts hanging with the base at z = {needed:.3} m, and it is at {z:.3} m: the robot cannot lift itself there; hang the leg at that height (the glider held), then send again"
+                )
+            }
+            RejectReason::BaseNotAtStartHeight => {
+                let (z, needed) = Self::pair(d);
+                write!(
+                    f,
+                    "the jump starts standing with the base at z = {needed:.3} m, and at the start posture it is at {z:.3} m: is the foot on the ground? (nothing was played)"
+                )
+            }
             RejectReason::Stale => write!(
                 f,
                 "the request arrived {d} ms from when it was sent, more than the daemon accepts (a link that held it, or the hosts' clocks differ: synchronise them, e.g. with chrony)"

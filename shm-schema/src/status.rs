@@ -15,9 +15,10 @@ pub enum Mode {
     /// In the safe state after a fault, the drives not enabled; only the operator's reset
     /// leaves it (to Stopped).
     Fault = 3,
-    /// The drives disabled (stop: ramped to zero, then disable operation; e-stop: quick stop,
-    /// latched) or not yet enabled after a start or a reset; the operator's enable leaves it
-    /// (after a reset, for a latched e-stop).
+    /// No rollouts: the leg held by the daemon (stop, the operator's hold, stand, lower, jog:
+    /// drives enabled), or the drives not enabled (the operator's disable, a latched e-stop's
+    /// quick stop, a start or a reset that awaits enable; the reason says which); the
+    /// operator's enable leaves it (after a reset, for a latched e-stop).
     Stopped = 4,
 }
 
@@ -74,6 +75,13 @@ pub enum ModeReason {
     AwaitingEnable = 10,
     /// The state file cannot be written, so a latched fault would not survive a restart.
     StateFileUnwritable = 11,
+    /// Holding the leg's pose, drives enabled: the operator's hold, or a stand, lower or jog
+    /// that is done.
+    Holding = 12,
+    /// Moving slowly for the operator (stand, lower or jog: [`Status::motion`] says which).
+    Moving = 13,
+    /// The operator disabled the drives: the leg is not held.
+    Disabled = 14,
 }
 
 impl ModeReason {
@@ -92,6 +100,9 @@ impl ModeReason {
             9 => ModeReason::FirstStart,
             10 => ModeReason::AwaitingEnable,
             11 => ModeReason::StateFileUnwritable,
+            12 => ModeReason::Holding,
+            13 => ModeReason::Moving,
+            14 => ModeReason::Disabled,
             _ => return None,
         })
     }
@@ -100,7 +111,7 @@ impl ModeReason {
     pub const fn text(self) -> &'static str {
         match self {
             ModeReason::None => "none",
-            ModeReason::StopCommand => "stopped by a stop command",
+            ModeReason::StopCommand => "stopped by a stop command, holding its pose",
             ModeReason::EStop => "emergency stop (latched)",
             ModeReason::Backend => "the backend failed",
             ModeReason::Controller => "the controller's safety limits tripped",
@@ -111,6 +122,9 @@ impl ModeReason {
             ModeReason::FirstStart => "first start (no state file yet)",
             ModeReason::AwaitingEnable => "waiting for enable (after a reset or a restart)",
             ModeReason::StateFileUnwritable => "the state file cannot be written",
+            ModeReason::Holding => "holding its pose for the operator",
+            ModeReason::Moving => "moving slowly for the operator",
+            ModeReason::Disabled => "the drives disabled by the operator (the leg is not held)",
         }
     }
 
@@ -118,13 +132,62 @@ impl ModeReason {
     pub const fn remedy(self) -> &'static str {
         match self {
             ModeReason::None => "",
-            ModeReason::StopCommand | ModeReason::FirstStart | ModeReason::AwaitingEnable => {
-                "enable to run"
-            }
+            ModeReason::StopCommand
+            | ModeReason::FirstStart
+            | ModeReason::AwaitingEnable
+            | ModeReason::Holding
+            | ModeReason::Moving
+            | ModeReason::Disabled => "enable to run",
             ModeReason::StateFileUnwritable => {
                 "check the state directory (disk full? permissions?), then reset and enable"
             }
             _ => "check the robot, then reset and enable",
+        }
+    }
+}
+
+/// What the daemon moves the leg for outside a rollout ([`Status::motion`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum MotionKind {
+    /// Nothing held (the drives are not enabled, or a rollout runs).
+    None = 0,
+    /// Holding a pose: idle between rollouts, after a stop or the operator's hold, or a
+    /// motion that is done.
+    Hold = 1,
+    /// The operator's stand.
+    Stand = 2,
+    /// The operator's lower.
+    Lower = 3,
+    /// The operator's jog.
+    Jog = 4,
+    /// Bringing the leg to a rollout's start posture (before its controller starts).
+    StartPose = 5,
+}
+
+impl MotionKind {
+    /// The motion of a wire code.
+    pub const fn from_code(code: u32) -> Option<MotionKind> {
+        Some(match code {
+            0 => MotionKind::None,
+            1 => MotionKind::Hold,
+            2 => MotionKind::Stand,
+            3 => MotionKind::Lower,
+            4 => MotionKind::Jog,
+            5 => MotionKind::StartPose,
+            _ => return None,
+        })
+    }
+
+    /// Lower-case name for people and JSON.
+    pub const fn name(self) -> &'static str {
+        match self {
+            MotionKind::None => "none",
+            MotionKind::Hold => "hold",
+            MotionKind::Stand => "stand",
+            MotionKind::Lower => "lower",
+            MotionKind::Jog => "jog",
+            MotionKind::StartPose => "start-pose",
         }
     }
 }
@@ -242,6 +305,17 @@ pub struct Status {
     /// grows over the first statuses of a fault. Zeros when there is none. Any value is
     /// valid: plain numbers shown as they are.
     pub backend_fault_history: [u32; 6],
+    /// [`MotionKind`] code: what the daemon moves the leg for outside a rollout.
+    pub motion: u32,
+    /// 1 once the motion's setpoint reached its target (a hold always), else 0.
+    pub motion_arrived: u32,
+    /// The joint angles (hip, knee) at the last cycle, rad, as the backend reads them (NaN
+    /// before the first reading).
+    pub joint_rad: [f64; 2],
+    /// The base position (x, z) at the last cycle, m.
+    pub base_m: [f64; 2],
+    /// Where the motion goes (hip, knee), rad (NaN without one).
+    pub motion_target_rad: [f64; 2],
     /// Loop statistics.
     pub stats: LoopStats,
     /// Commands and their latency to the RT thread.
@@ -274,11 +348,12 @@ impl Status {
 
 const _: () = assert!(core::mem::size_of::<LoopStats>() == 72);
 const _: () = assert!(core::mem::size_of::<CommandStats>() == 40);
-const _: () = assert!(core::mem::size_of::<Status>() == 120 + 72 + 40);
+const _: () = assert!(core::mem::size_of::<Status>() == 176 + 72 + 40);
 // no padding before the statistics: the detail words fill the 8-byte row after
-// drives_enabled, the six history words three rows more
+// drives_enabled, the six history words three rows more, the two motion words one
 const _: () = assert!(core::mem::offset_of!(Status, backend_fault_history) == 96);
-const _: () = assert!(core::mem::offset_of!(Status, stats) == 120);
+const _: () = assert!(core::mem::offset_of!(Status, joint_rad) == 128);
+const _: () = assert!(core::mem::offset_of!(Status, stats) == 176);
 
 #[cfg(test)]
 mod tests {
@@ -286,12 +361,17 @@ mod tests {
 
     #[test]
     fn reason_codes_round_trip_and_unknown_ones_are_refused() {
-        for code in 0..=11 {
+        for code in 0..=14 {
             let r = ModeReason::from_code(code).expect("a reason");
             assert_eq!(r as u32, code);
             assert!(!r.text().is_empty());
         }
-        assert_eq!(ModeReason::from_code(12), None);
+        assert_eq!(ModeReason::from_code(15), None);
+        for code in 0..=5 {
+            let m = MotionKind::from_code(code).expect("a motion");
+            assert_eq!(m as u32, code);
+        }
+        assert_eq!(MotionKind::from_code(6), None);
         let mut st = Status {
             schema_version: SCHEMA_VERSION,
             mode: Mode::Fault as u32,
@@ -310,6 +390,11 @@ mod tests {
             drives_enabled: 0,
             backend_fault_detail: [0; 3],
             backend_fault_history: [0; 6],
+            motion: 0,
+            motion_arrived: 0,
+            joint_rad: [0.0; 2],
+            base_m: [0.0; 2],
+            motion_target_rad: [0.0; 2],
             stats: LoopStats::default(),
             commands: CommandStats::default(),
         };

@@ -163,6 +163,11 @@ fn ctl_json(shared: &Shared) -> serde_json::Value {
         drives_enabled: 0,
         backend_fault_detail,
         backend_fault_history: shared.backend_fault_history(),
+        motion: 0,
+        motion_arrived: 0,
+        joint_rad: [f64::NAN; 2],
+        base_m: [f64::NAN; 2],
+        motion_target_rad: [f64::NAN; 2],
         stats: LoopStats::default(),
         commands: CommandStats::default(),
     };

@@ -134,7 +134,7 @@ fn estop_latches_until_reset_then_enable_and_refuses_requests_meanwhile() {
 }
 
 #[test]
-fn a_stop_disables_and_only_enable_leaves_it() {
+fn a_stop_holds_the_leg_and_only_enable_leaves_it() {
     let (d, _dir) = enabled_daemon("stop");
     let robot = d.robot.clone();
     let (code, _, err) = ctl(&["--robot", &robot, "stop"]);
@@ -142,7 +142,10 @@ fn a_stop_disables_and_only_enable_leaves_it() {
     let (code, v) = ctl_status(&robot);
     assert_eq!(code, 0, "a stop is not a fault: {v}");
     assert_eq!(v["mode"], "stopped");
-    assert_eq!(v["reason"], "stopped by a stop command");
+    assert_eq!(v["reason"], "stopped by a stop command, holding its pose");
+    // the leg is held: drives enabled, the position loop on the pose it had
+    assert_eq!(v["drives_enabled"], true, "{v}");
+    assert_eq!(v["motion"], "hold", "{v}");
     let (ok, _, err) = learner(&["eval", "--task", "vertical-jump", "--robot", &robot]);
     assert!(!ok && err.contains("stopped by a stop command"), "{err}");
     let (code, _, err) = ctl(&["--robot", &robot, "enable"]);
@@ -159,8 +162,91 @@ fn a_stop_disables_and_only_enable_leaves_it() {
     );
 }
 
+/// `disable` lets the leg go (drives disabled, nothing held) and says so; `hold`, `stand` and
+/// `jog` take it again (drives enabled), `stand` reports where the leg went; a stop pre-empts a
+/// motion; enable leaves it all for idle.
+#[test]
+fn disable_lets_go_and_hold_stand_and_jog_move_the_leg_slowly() {
+    let (d, _dir) = enabled_daemon("motion");
+    let robot = d.robot.clone();
+    let (code, _, err) = ctl(&["--robot", &robot, "disable"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("no longer held"), "{err}");
+    let (_, v) = ctl_status(&robot);
+    assert_eq!(
+        (&v["mode"], &v["reason"], &v["drives_enabled"], &v["motion"]),
+        (
+            &"stopped".into(),
+            &"the drives disabled by the operator (the leg is not held)".into(),
+            &false.into(),
+            &"none".into()
+        ),
+        "{v}"
+    );
+    let (code, _, err) = ctl(&["--robot", &robot, "hold"]);
+    assert_eq!(code, 0, "{err}");
+    let (_, v) = ctl_status(&robot);
+    assert_eq!(
+        (&v["drives_enabled"], &v["motion"]),
+        (&true.into(), &"hold".into()),
+        "{v}"
+    );
+    let (code, out, err) = ctl(&["--robot", &robot, "--json", "stand"]);
+    assert_eq!(code, 0, "{out}{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("JSON");
+    assert_eq!(
+        (&v["motion"], &v["motion_arrived"]),
+        (&"stand".into(), &true.into()),
+        "{v}"
+    );
+    assert_eq!(v["reason"], "holding its pose for the operator", "{v}");
+    let q = v["joint_rad"].as_array().expect("joint angles").clone();
+    let target = v["motion_target_rad"].as_array().expect("a target").clone();
+    for (q, t) in q.iter().zip(&target) {
+        let (q, t) = (q.as_f64().expect("a number"), t.as_f64().expect("a number"));
+        assert!((q - t).abs() < 0.1, "at {q}, target {t}: {v}");
+    }
+    let (code, out, err) = ctl(&[
+        "--robot",
+        &robot,
+        "--json",
+        "jog",
+        "--joint",
+        "knee",
+        "--velocity",
+        "-0.2",
+        "--for",
+        "0.5",
+    ]);
+    assert_eq!(code, 0, "{out}{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("JSON");
+    let knee = v["joint_rad"][1].as_f64().expect("a number");
+    let from = q[1].as_f64().expect("a number");
+    assert!(
+        (knee - (from - 0.1)).abs() < 0.05,
+        "knee {from} → {knee}: {v}"
+    );
+    // a stop pre-empts a motion: the leg held where it is
+    let (code, _, err) = ctl(&["--robot", &robot, "lower", "--wait-s", "0"]);
+    assert_eq!(code, 1, "not arrived at once: {err}");
+    let (code, _, err) = ctl(&["--robot", &robot, "stop"]);
+    assert_eq!(code, 0, "{err}");
+    let (_, v) = ctl_status(&robot);
+    assert_eq!(
+        (&v["reason"], &v["motion"]),
+        (
+            &"stopped by a stop command, holding its pose".into(),
+            &"hold".into()
+        ),
+        "{v}"
+    );
+    let (code, _, err) = ctl(&["--robot", &robot, "enable"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(ctl_status(&robot).1["mode"], "idle");
+}
+
 /// Reset and enable arm the robot again: only the operator command on the robot PC may send
-/// them. A client's are ignored (the client's stop after them shows they were read).
+/// them, and the motions and disable with them. A client's are ignored (the client's stop after them shows they were read).
 #[test]
 fn a_client_can_stop_and_estop_but_not_reset_or_enable() {
     let (d, _dir) = enabled_daemon("client");
@@ -173,6 +259,14 @@ fn a_client_can_stop_and_estop_but_not_reset_or_enable() {
     let applied = v["commands_applied"].as_u64().expect("a count");
     client.command(CommandKind::Reset).expect("sent");
     client.command(CommandKind::Enable).expect("sent");
+    for kind in [
+        CommandKind::Hold,
+        CommandKind::Disable,
+        CommandKind::Stand,
+        CommandKind::Lower,
+    ] {
+        client.command(kind).expect("sent");
+    }
     client.command(CommandKind::Stop).expect("sent");
     let v = wait_ctl_status(&robot, Duration::from_secs(5), |v| {
         v["commands_applied"].as_u64() > Some(applied)

@@ -1,6 +1,6 @@
 //! The binaries say which IPC schema they speak: `scripts/scarleth-link` names the services it
 //! bridges from `learner --version` on a workstation and `rt-daemon --version` on the robot
-//! PC ("0.1.0 (IPC schema 7)"), so a link follows an upgrade instead of a number copied into
+//! PC ("0.1.0 (IPC schema 8)"), so a link follows an upgrade instead of a number copied into
 //! the script (issue 21). `scripts/two-host-test`'s `schema-version` checks the links it writes.
 
 use std::process::Command;

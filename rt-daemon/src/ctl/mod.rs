@@ -1,5 +1,6 @@
 //! `rt-daemon ctl`: the operator command on the robot PC — watch a running daemon, and send it
-//! stop, e-stop, reset and enable.
+//! stop, e-stop, reset and enable, and move the leg slowly (hold, stand, lower, jog) or let it
+//! go (disable).
 //!
 //! It is a subcommand of the daemon's own binary rather than a program of its own: it speaks
 //! exactly the daemon's schema (a mismatch cannot be installed), ships in the robot package
@@ -21,7 +22,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use report::Report;
 use shm_schema::ipc::{IpcError, OpenExistingError, OperatorServices, ipc_err};
-use shm_schema::{Command, CommandKind, Mode, Status};
+use shm_schema::{Command, CommandKind, Mode, ModeReason, MotionKind, Status};
 use std::io::IsTerminal;
 use std::time::{Duration, Instant};
 
@@ -248,9 +249,17 @@ impl Operator {
         kind: CommandKind,
         timeout: Duration,
     ) -> Result<(Status, bool), NoDaemon> {
+        self.send(Command::new(kind, crate::daemon::rtsys::now_ns()), timeout)
+    }
+
+    /// Sends `c` (any kind, a jog with its arguments) as [`Operator::command`] does.
+    pub fn send(&mut self, mut c: Command, timeout: Duration) -> Result<(Status, bool), NoDaemon> {
+        let kind = CommandKind::from_code(c.kind).unwrap_or(CommandKind::Stop);
+        if c.sent_ns == 0 {
+            c.sent_ns = crate::daemon::rtsys::now_ns();
+        }
         self.poll()?;
         let before = self.last.map_or(0, |(s, _)| s.commands.applied);
-        let c = Command::new(kind, crate::daemon::rtsys::now_ns());
         self.commands
             .send_copy(c)
             .map_err(ipc_err("send the command"))
@@ -277,6 +286,51 @@ pub fn done(kind: CommandKind, s: &Status) -> bool {
         // and the drives followed (on CAN: every drive walked to operation enabled)
         CommandKind::Enable => {
             matches!(mode, Some(Mode::Idle | Mode::Running)) && s.drives_enabled != 0
+        }
+        CommandKind::Disable => {
+            mode == Some(Mode::Stopped)
+                && s.mode_reason() == ModeReason::Disabled
+                && s.drives_enabled == 0
+        }
+        // accepted, and the drives follow (the motion's end is waited for apart)
+        CommandKind::Hold | CommandKind::Stand | CommandKind::Lower | CommandKind::Jog => {
+            let want = match kind {
+                CommandKind::Hold => MotionKind::Hold,
+                CommandKind::Stand => MotionKind::Stand,
+                CommandKind::Lower => MotionKind::Lower,
+                _ => MotionKind::Jog,
+            };
+            mode == Some(Mode::Stopped)
+                && matches!(s.mode_reason(), ModeReason::Holding | ModeReason::Moving)
+                && s.drives_enabled != 0
+                && MotionKind::from_code(s.motion) == Some(want)
+        }
+    }
+}
+
+/// Follows a stand, lower or jog until it arrives, leaves `Moving`, or `wait` passes, with a
+/// line on stderr about every half second (where the joints are and where they go).
+fn follow_motion(op: &mut Operator, wait: Duration) -> Result<Status, NoDaemon> {
+    let start = Instant::now();
+    let mut last_line = Instant::now();
+    loop {
+        let s = op.wait_status(Duration::from_millis(100), |s| {
+            s.motion_arrived != 0 || s.mode_reason() != ModeReason::Moving
+        })?;
+        let over = s.motion_arrived != 0 || s.mode_reason() != ModeReason::Moving;
+        if over || start.elapsed() >= wait {
+            return Ok(s);
+        }
+        if last_line.elapsed() >= Duration::from_millis(500) {
+            last_line = Instant::now();
+            eprintln!(
+                "rt-daemon ctl: moving: hip {:+.3} → {:+.3} rad, knee {:+.3} → {:+.3} rad, base z {:.3} m",
+                s.joint_rad[0],
+                s.motion_target_rad[0],
+                s.joint_rad[1],
+                s.motion_target_rad[1],
+                s.base_m[1]
+            );
         }
     }
 }
@@ -400,30 +454,70 @@ pub fn status(
     outcome
 }
 
-/// `ctl stop|estop|reset|enable`: sends it, waits for the daemon to show it applied, prints
-/// the resulting status.
+/// `ctl stop|estop|reset|enable|hold|disable|stand|lower|jog`: sends it, waits for the daemon
+/// to show it applied (a stand, lower or jog: then for the motion to arrive, within `motion_wait`,
+/// saying on stderr where the leg is), prints the resulting status.
 pub fn command(
     robot: &str,
-    kind: CommandKind,
+    c: Command,
     format: Format,
     timeout: Duration,
+    motion_wait: Duration,
     timing: bool,
 ) -> Outcome {
+    let kind = CommandKind::from_code(c.kind).unwrap_or(CommandKind::Stop);
     let mut op = match connect(robot, timeout, timing) {
         Some(op) => op,
         None => return Outcome::NoDaemon,
     };
-    let (s, done) = match op.command(kind, timeout) {
+    if kind == CommandKind::Disable {
+        eprintln!(
+            "rt-daemon ctl: disable: the drives ramp to zero and let go: the leg is no longer held and drops onto its stand"
+        );
+    }
+    let (mut s, done) = match op.send(c, timeout) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("rt-daemon ctl: {}", chain(&e));
             return Outcome::NoDaemon;
         }
     };
+    if done
+        && matches!(
+            kind,
+            CommandKind::Stand | CommandKind::Lower | CommandKind::Jog
+        )
+    {
+        match follow_motion(&mut op, motion_wait) {
+            Ok(last) => s = last,
+            Err(e) => {
+                eprintln!("rt-daemon ctl: {}", chain(&e));
+                return Outcome::NoDaemon;
+            }
+        }
+    }
     let r = Report::new(robot, &s);
     match format {
         Format::Json => println!("{}", r.json()),
         Format::Text => print!("{}", r.text()),
+    }
+    if done && kind.moves() && s.motion_arrived == 0 {
+        eprintln!(
+            "rt-daemon ctl: {} not done: {}",
+            kind.name(),
+            if s.mode_reason() == ModeReason::Moving {
+                format!(
+                    "still moving after {motion_wait:?} (the leg is held as it goes; `ctl hold` stops it where it is)"
+                )
+            } else {
+                format!(
+                    "ended {}: {}",
+                    Mode::from_code(s.mode).map_or("?", Mode::name),
+                    s.mode_reason().text()
+                )
+            }
+        );
+        return Outcome::Fault;
     }
     if !done {
         let why = match kind {
@@ -435,6 +529,10 @@ pub fn command(
             }
             CommandKind::Reset if r.faulted => {
                 "a fault is latched again (it came back at once: check the robot)".into()
+            }
+            k if k.moves() && r.faulted => "faults are latched: reset first".into(),
+            k if k.moves() && r.mode == "running" => {
+                "a rollout runs (a motion never interrupts one): stop first".into()
             }
             _ => format!("the daemon did not confirm it within {timeout:?}"),
         };

@@ -4,7 +4,7 @@
 use crate::daemon::rt::daemon_faults;
 use canopen::master::{ErrorHistory, MasterFault};
 use serde::Serialize;
-use shm_schema::{Mode, ModeReason, Status};
+use shm_schema::{Mode, ModeReason, MotionKind, Status};
 
 /// The backend's fault, decoded from the status's code and details (CAN: canopen's
 /// `MasterFault`, rebuilt by `MasterFault::from_parts`); also what the daemon's journal says.
@@ -297,6 +297,17 @@ pub struct Report {
     pub backend_fault: Option<BackendFault>,
     /// The drives are enabled.
     pub drives_enabled: bool,
+    /// What the daemon moves the leg for outside a rollout (`none`, `hold`, `stand`, `lower`,
+    /// `jog`, `start-pose`).
+    pub motion: &'static str,
+    /// The motion's setpoint reached its target (a hold always).
+    pub motion_arrived: bool,
+    /// Where the motion goes (hip, knee), rad; none without one.
+    pub motion_target_rad: Option<[f64; 2]>,
+    /// The joint angles (hip, knee) at the last cycle, rad; none before the first reading.
+    pub joint_rad: Option<[f64; 2]>,
+    /// The base (x, z) at the last cycle, m.
+    pub base_m: Option<[f64; 2]>,
     /// RT cycles run.
     pub cycles: u64,
     /// Cycles that woke a period or more late.
@@ -337,7 +348,37 @@ pub struct Report {
     pub faulted: bool,
 }
 
+/// Both numbers, if both are finite.
+fn finite(v: [f64; 2]) -> Option<[f64; 2]> {
+    v.iter().all(|x| x.is_finite()).then_some(v)
+}
+
 impl Report {
+    /// The leg's row: where the joints and the base are, and what holds or moves them.
+    fn leg_text(&self) -> String {
+        let mut t = match (self.joint_rad, self.base_m) {
+            (Some([h, k]), Some([x, z])) => {
+                format!("hip {h:+.3} rad, knee {k:+.3} rad, base x {x:+.3} m z {z:.3} m")
+            }
+            (Some([h, k]), None) => format!("hip {h:+.3} rad, knee {k:+.3} rad"),
+            _ => "not read yet".into(),
+        };
+        match (self.motion, self.motion_target_rad) {
+            ("none", _) => t.push_str("; not held"),
+            ("hold", _) => t.push_str("; held"),
+            (m, Some([h, k])) => t.push_str(&format!(
+                "; {m} to hip {h:+.3} rad, knee {k:+.3} rad{}",
+                if self.motion_arrived {
+                    " (arrived, held)"
+                } else {
+                    ""
+                }
+            )),
+            (m, None) => t.push_str(&format!("; {m}")),
+        }
+        t
+    }
+
     /// The report of a validated status.
     pub fn new(robot: &str, s: &Status) -> Self {
         let mode = Mode::from_code(s.mode).unwrap_or(Mode::Fault);
@@ -353,6 +394,13 @@ impl Report {
             fault_bits: s.faults,
             backend_fault,
             drives_enabled: s.drives_enabled != 0,
+            motion: MotionKind::from_code(s.motion)
+                .unwrap_or(MotionKind::None)
+                .name(),
+            motion_arrived: s.motion_arrived != 0,
+            motion_target_rad: finite(s.motion_target_rad),
+            joint_rad: finite(s.joint_rad),
+            base_m: finite(s.base_m),
             cycles: s.stats.cycles,
             overruns: s.stats.overruns,
             missed_periods: s.stats.missed_periods,
@@ -443,6 +491,7 @@ impl Report {
                     "disabled".into()
                 },
             ),
+            ("leg", self.leg_text()),
             (
                 "loop",
                 format!(
@@ -541,9 +590,34 @@ mod tests {
             drives_enabled: 0,
             backend_fault_detail: [0; 3],
             backend_fault_history: [0; 6],
+            motion: MotionKind::Stand as u32,
+            motion_arrived: 0,
+            joint_rad: [0.5, -1.0],
+            base_m: [0.0, 0.35],
+            motion_target_rad: [0.6435, -1.287],
             stats: LoopStats::default(),
             commands: CommandStats::default(),
         }
+    }
+
+    #[test]
+    fn the_leg_row_says_where_it_is_and_where_it_goes() {
+        let r = Report::new("leg0", &status());
+        let t = r.text();
+        assert!(
+            t.contains("hip +0.500 rad, knee -1.000 rad, base x +0.000 m z 0.350 m; stand to hip +0.643 rad, knee -1.287 rad"),
+            "{t}"
+        );
+        let v: serde_json::Value = serde_json::from_str(&r.json()).expect("JSON");
+        assert_eq!(v["motion"], "stand");
+        assert_eq!(v["joint_rad"][1], -1.0);
+        let mut s = status();
+        s.joint_rad = [f64::NAN; 2];
+        s.motion = MotionKind::None as u32;
+        let r = Report::new("leg0", &s);
+        assert!(r.text().contains("not read yet; not held"), "{}", r.text());
+        let v: serde_json::Value = serde_json::from_str(&r.json()).expect("JSON");
+        assert!(v["joint_rad"].is_null());
     }
 
     #[test]

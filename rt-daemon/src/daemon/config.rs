@@ -201,6 +201,8 @@ pub struct DaemonConfig {
     pub can: super::can_config::CanConfig,
     /// The latched state's file.
     pub state: StateConfig,
+    /// Slow motion outside a rollout and the start-pose gate.
+    pub motion: super::motion_config::MotionSection,
 }
 
 impl Default for DaemonConfig {
@@ -213,6 +215,7 @@ impl Default for DaemonConfig {
             robot_params: RobotParamsConfig::default(),
             can: super::can_config::CanConfig::default(),
             state: StateConfig::default(),
+            motion: super::motion_config::MotionSection::default(),
         }
     }
 }
@@ -324,7 +327,23 @@ impl DaemonConfig {
                 format!("must be a non-negative number, got {}", r.foot_radius_m),
             );
         }
+        self.motion
+            .validate(&self.robot_params(), &self.safety_limits(), path)?;
         self.can.validate(path)
+    }
+
+    /// The controllers' safety limits on this robot (the drives' velocity limit; the joint
+    /// ranges are controller-core's).
+    pub fn safety_limits(&self) -> controller_core::safety::SafetyLimits {
+        controller_core::safety::SafetyLimits {
+            w_max_radps: self.robot_params.drive_max_velocity_radps,
+            ..Default::default()
+        }
+    }
+
+    /// The daemon's slow-motion settings on this robot.
+    pub fn motion_config(&self) -> super::motion::MotionConfig {
+        self.motion.motion_config(&self.robot_params())
     }
 
     /// The controllers' view of the robot.
@@ -364,6 +383,7 @@ mod tests {
         assert_eq!(c.robot_params, d.robot_params);
         assert_eq!(c.rollout, d.rollout);
         assert_eq!(c.status, d.status);
+        assert_eq!(c.motion, d.motion);
     }
 
     fn refusal(text: &str) -> (String, String) {

@@ -6,15 +6,16 @@
 //! The offline tools ([`crate::rollout`]) drive the same executor to completion, so the daemon
 //! and the tests run one implementation.
 
+use super::motion::{Gate, GateStep, Goal, Holder, MotionConfig};
 use crate::backend::{Backend, StartPose};
 use controller_core::hop::{HopConfig, HopController, HopPhase, HopStep, MAX_STEPS, hop_policy};
 use controller_core::jump::{
     JumpConfig, JumpController, JumpPhase, JumpRecord, initial_jump_policy,
 };
 use controller_core::kinematics::LegGeometry;
-use controller_core::safety::{Faults, SafetyLimits};
+use controller_core::safety::{Faults, Safety, SafetyLimits};
 use controller_core::{Command, Joints, Sensors};
-use shm_schema::{Outcome, Task, TraceSample, ValidRequest};
+use shm_schema::{MotionKind, Outcome, Rejection, Task, TraceSample, ValidRequest};
 
 /// The control tick, s.
 pub const DT_S: f64 = 1e-3;
@@ -96,6 +97,11 @@ struct Job {
     /// The request's sensor-noise seed while it is still to be applied (a jump's, at its
     /// thrust); `None` for seed 0 (the model's own noise stream throughout).
     noise_seed: Option<u32>,
+    /// The start-pose gate, until it passes (`None` for a start from the prepare cache, whose
+    /// state is past it).
+    gate: Option<Gate>,
+    /// The safety limits of the gate's motion.
+    gate_safety: Safety,
 }
 
 /// The prepare phase of a jump does not depend on the policy (it only uses the settings), and
@@ -140,6 +146,8 @@ pub enum TickOutcome {
         faults: Faults,
         /// Samples written.
         samples: usize,
+        /// Why the start-pose gate rejected it ([`Outcome::Rejected`]; nothing was played).
+        rejection: Option<Rejection>,
     },
 }
 
@@ -157,6 +165,10 @@ pub struct Executor<B: Backend> {
     /// The state at the start of the current prepare tick (candidate for the cache).
     pending: Option<(B::Snapshot, JumpController)>,
     cache_samples: Box<[TraceSample]>,
+    /// The leg between rollouts.
+    holder: Holder,
+    /// The last sensor reading (NaN before the first).
+    last: Sensors,
 }
 
 impl<B: Backend> Executor<B> {
@@ -172,7 +184,66 @@ impl<B: Backend> Executor<B> {
             cache: None,
             pending: None,
             cache_samples: vec![TraceSample::default(); PREPARE_CACHE_TICKS].into_boxed_slice(),
+            holder: Holder::new(MotionConfig::default(), robot_limits(&robot)),
+            last: Sensors {
+                z_m: f64::NAN,
+                x_m: f64::NAN,
+                joint_rad: Joints::new(f64::NAN, f64::NAN),
+                ..Sensors::default()
+            },
         }
+    }
+
+    /// The same executor with `motion` for the hold, the operator's motions and the start-pose
+    /// gate.
+    pub fn with_motion(mut self, motion: MotionConfig) -> Self {
+        self.holder = Holder::new(motion, robot_limits(&self.robot));
+        self
+    }
+
+    /// The last sensor reading (NaN before the first).
+    pub fn last_sensors(&self) -> &Sensors {
+        &self.last
+    }
+
+    /// What the leg does outside a rollout: the motion, whether it arrived, its target (the
+    /// gate's while a rollout's start posture is being reached).
+    pub fn motion_status(&self) -> (MotionKind, bool, Joints) {
+        match self.job.as_ref().and_then(|j| j.gate.as_ref()) {
+            Some(g) => (MotionKind::StartPose, false, g.posture),
+            None if self.job.is_some() => {
+                (MotionKind::None, false, Joints::new(f64::NAN, f64::NAN))
+            }
+            None => self.holder.status(),
+        }
+    }
+
+    /// The operator's motion, from the next held tick on.
+    pub fn set_goal(&mut self, goal: Goal) {
+        self.holder.set_goal(goal);
+    }
+
+    /// The operator's reset: the hold's latched faults go.
+    pub fn clear_hold_faults(&mut self) {
+        self.holder.clear();
+    }
+
+    /// One tick with no rollout. With `following` (the drives are enabled and follow), the
+    /// held pose (taken at the first such tick, with its load) or the operator's motion, under
+    /// the safety limits; otherwise the safe command, and the held pose is forgotten. Returns
+    /// the faults the hold latched.
+    pub fn hold_tick(&mut self, following: bool) -> Result<Faults, B::Error> {
+        let s = self.backend.read()?;
+        self.last = s;
+        let cmd = if following {
+            self.holder.step(&s, DT_S)
+        } else {
+            self.holder.release();
+            Command::SAFE
+        };
+        self.backend.write(&cmd)?;
+        self.backend.advance()?;
+        Ok(self.holder.faults())
     }
 
     /// Whether the next jump with these settings will start from the cached prepare phase.
@@ -212,7 +283,7 @@ impl<B: Backend> Executor<B> {
     pub fn start(&mut self, req: &ValidRequest) -> Result<(), StartError> {
         let r = self.robot;
         let s = req.settings;
-        let (controller, pose) = match req.task {
+        let (controller, pose, gate) = match req.task {
             Task::VerticalJump | Task::LongJump => {
                 let cfg = JumpConfig {
                     geometry: r.geometry,
@@ -243,7 +314,10 @@ impl<B: Backend> Executor<B> {
                         recording: None,
                         replay: cache.samples,
                         noise_seed: (req.noise_seed != 0).then_some(req.noise_seed),
+                        gate: None,
+                        gate_safety: Safety::new(robot_limits(&r)),
                     });
+                    self.holder.release();
                     return Ok(());
                 }
                 let c = JumpController::new(cfg, policy).map_err(|_| StartError::Controller)?;
@@ -251,7 +325,8 @@ impl<B: Backend> Executor<B> {
                     height_m: cfg.start_height_m,
                     leg_angle_rad: cfg.start_leg_angle_rad,
                 };
-                (Controller::Jump(c), pose)
+                let gate = Gate::new(c.start_posture(), cfg.start_height_m, false);
+                (Controller::Jump(c), pose, gate)
             }
             Task::Hop => {
                 let cfg = HopConfig {
@@ -268,11 +343,17 @@ impl<B: Backend> Executor<B> {
                 };
                 let policy = hop_policy(req.params()).map_err(|_| StartError::Controller)?;
                 let c = HopController::new(cfg, policy).map_err(|_| StartError::Controller)?;
+                let leg_length_m = c.touchdown_leg_length_m();
                 let pose = StartPose::Hanging {
-                    leg_length_m: c.touchdown_leg_length_m(),
+                    leg_length_m,
                     drop_m: s.drop_height_m,
                 };
-                (Controller::Hop(c, s.hops), pose)
+                let posture = r
+                    .geometry
+                    .inverse(leg_length_m, 0.0)
+                    .map_err(|_| StartError::Controller)?;
+                let gate = Gate::new(posture, leg_length_m + s.drop_height_m, true);
+                (Controller::Hop(c, s.hops), pose, gate)
             }
         };
         self.backend
@@ -306,7 +387,10 @@ impl<B: Backend> Executor<B> {
             recording,
             replay: 0,
             noise_seed,
+            gate: Some(gate),
+            gate_safety: Safety::new(robot_limits(&r)),
         });
+        self.holder.release();
         Ok(())
     }
 
@@ -320,9 +404,12 @@ impl<B: Backend> Executor<B> {
         self.job.as_ref().map(|j| j.task)
     }
 
-    /// One tick with no rollout: the safe command (motors hold).
-    pub fn hold(&mut self) -> Result<(), B::Error> {
-        self.backend.read()?;
+    /// One tick with the safe command (zero velocity; the drives' own loop holds the motors,
+    /// the joints drift under the springs): the daemon's last ticks, after the quick stop.
+    /// The held pose is forgotten.
+    pub fn still(&mut self) -> Result<(), B::Error> {
+        self.last = self.backend.read()?;
+        self.holder.release();
         self.backend.write(&Command::SAFE)?;
         self.backend.advance()
     }
@@ -332,7 +419,7 @@ impl<B: Backend> Executor<B> {
     /// [`Executor::is_running`]).
     pub fn tick(&mut self, samples: &mut [TraceSample]) -> Result<TickOutcome, B::Error> {
         let Some(job) = self.job.as_mut() else {
-            self.hold()?;
+            self.still()?;
             return Ok(TickOutcome::Running);
         };
         if job.replay > 0 {
@@ -351,6 +438,42 @@ impl<B: Backend> Executor<B> {
             self.pending = Some((snap, c.clone()));
         }
         let s = self.backend.read()?;
+        self.last = s;
+        if let Some(gate) = job.gate.as_mut() {
+            match gate.step(&s, self.holder.config(), &mut job.gate_safety, DT_S) {
+                GateStep::Pass => job.gate = None,
+                GateStep::Move(cmd) => {
+                    // the prepare phase will not begin where the settings alone put the leg:
+                    // nothing of this rollout goes to the cache
+                    job.recording = None;
+                    self.pending = None;
+                    let faults = job.gate_safety.faults();
+                    self.backend.write(&cmd)?;
+                    self.backend.advance()?;
+                    if faults.any() {
+                        self.job = None;
+                        return Ok(TickOutcome::Finished {
+                            outcome: Outcome::Aborted,
+                            faults,
+                            samples: 0,
+                            rejection: None,
+                        });
+                    }
+                    return Ok(TickOutcome::Running);
+                }
+                GateStep::Reject(rejection, cmd) => {
+                    self.backend.write(&cmd)?;
+                    self.backend.advance()?;
+                    self.job = None;
+                    return Ok(TickOutcome::Finished {
+                        outcome: Outcome::Rejected,
+                        faults: Faults::NONE,
+                        samples: 0,
+                        rejection: Some(rejection),
+                    });
+                }
+            }
+        }
         let (cmd, code, contact, eta, faults, done) = match &mut job.controller {
             Controller::Jump(c) => {
                 let cmd = c.step(&s, DT_S);
@@ -449,9 +572,18 @@ impl<B: Backend> Executor<B> {
                     outcome,
                     faults,
                     samples,
+                    rejection: None,
                 }
             }
         })
+    }
+}
+
+/// The controllers' safety limits on this robot (the drives' velocity limit).
+fn robot_limits(r: &RobotParams) -> SafetyLimits {
+    SafetyLimits {
+        w_max_radps: r.drive_max_velocity_radps,
+        ..SafetyLimits::default()
     }
 }
 

@@ -305,7 +305,7 @@ impl Drop for TraceGuard<'_> {
 pub struct CommandFlags(AtomicU32);
 
 impl CommandFlags {
-    /// Stop the rollout and disable.
+    /// Stop the rollout and hold the leg.
     pub const STOP: u32 = 1;
     /// Emergency stop.
     pub const ESTOP: u32 = 2;
@@ -315,15 +315,30 @@ impl CommandFlags {
     pub const ENABLE: u32 = 8;
     /// The state file could not be written (raised by the I/O thread, not a command).
     pub const STATE_FILE: u32 = 16;
+    /// The operator's hold.
+    pub const HOLD: u32 = 32;
+    /// The operator's disable.
+    pub const DISABLE: u32 = 64;
+    /// The operator's stand.
+    pub const STAND: u32 = 128;
+    /// The operator's lower.
+    pub const LOWER: u32 = 256;
+    /// The operator's jog (its arguments in `Shared::jog`).
+    pub const JOG: u32 = 512;
+    /// The motions.
+    pub const MOTIONS: u32 = Self::HOLD | Self::STAND | Self::LOWER | Self::JOG;
 
     /// Raises a flag.
     pub fn raise(&self, flag: u32) {
         self.0.fetch_or(flag, Ordering::AcqRel);
     }
 
-    /// Whether a stop or an e-stop is raised and not yet taken.
+    /// Whether a command that keeps a rollout from starting is raised and not yet taken (stop,
+    /// e-stop, disable, an operator's motion, the state-file fault).
     pub fn stop_pending(&self) -> bool {
-        self.0.load(Ordering::Acquire) & (Self::STOP | Self::ESTOP | Self::STATE_FILE) != 0
+        self.0.load(Ordering::Acquire)
+            & (Self::STOP | Self::ESTOP | Self::STATE_FILE | Self::DISABLE | Self::MOTIONS)
+            != 0
     }
 
     /// Takes all raised flags.

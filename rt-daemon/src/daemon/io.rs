@@ -119,7 +119,7 @@ impl Refusals {
             return;
         }
         log(format_args!(
-            "ignored {} command(s): {} reset/enable from a client (only the operator command on the robot PC may send them), {} malformed",
+            "ignored {} command(s): {} operator commands from a client (only the operator command on the robot PC may send anything but stop and e-stop), {} malformed",
             self.refused + self.invalid,
             self.refused,
             self.invalid
@@ -148,12 +148,13 @@ fn take_command(
         refusals.refused += 1;
         return None;
     }
-    if kind == CommandKind::Enable {
+    if kind == CommandKind::Enable || kind.moves() {
         let faults = shared.faults.load(Ordering::Acquire);
         if faults != 0 {
             let names: Vec<&str> = daemon_faults::names(faults).collect();
             log(format_args!(
-                "enable refused: faults latched ({}); reset first",
+                "{} refused: faults latched ({}); reset first",
+                kind.name(),
                 names.join(", ")
             ));
             // not raised: a reset that reaches the RT thread in the same cycle must not be
@@ -161,15 +162,39 @@ fn take_command(
             return None;
         }
     }
-    shared.raise_command(
-        match kind {
-            CommandKind::Stop => CommandFlags::STOP,
-            CommandKind::EStop => CommandFlags::ESTOP,
-            CommandKind::Reset => CommandFlags::RESET,
-            CommandKind::Enable => CommandFlags::ENABLE,
-        },
-        c.sent_ns,
-    );
+    if kind.moves() && matches!(shared.mode(), Mode::Running | Mode::Fault) {
+        log(format_args!(
+            "{} refused: the daemon is {} (stop first: a motion never interrupts a rollout)",
+            kind.name(),
+            shared.mode().name()
+        ));
+        return None;
+    }
+    let flag = match kind {
+        CommandKind::Stop => CommandFlags::STOP,
+        CommandKind::EStop => CommandFlags::ESTOP,
+        CommandKind::Reset => CommandFlags::RESET,
+        CommandKind::Enable => CommandFlags::ENABLE,
+        CommandKind::Hold => CommandFlags::HOLD,
+        CommandKind::Disable => CommandFlags::DISABLE,
+        CommandKind::Stand => CommandFlags::STAND,
+        CommandKind::Lower => CommandFlags::LOWER,
+        CommandKind::Jog => {
+            let joint = c.jog_joint()?;
+            log(format_args!(
+                "operator: jog {} at {:+.3} rad/s for {:.2} s (bounded by [motion])",
+                joint.name(),
+                c.velocity_radps,
+                c.duration_s
+            ));
+            shared.raise_jog(joint, c.velocity_radps, c.duration_s, c.sent_ns);
+            return Some(kind);
+        }
+    };
+    shared.raise_command(flag, c.sent_ns);
+    if kind.moves() || kind == CommandKind::Disable {
+        log(format_args!("operator: {}", kind.name()));
+    }
     Some(kind)
 }
 
@@ -186,7 +211,15 @@ fn kept(l: Latched) -> Latched {
 
 /// What publishes a status at once when it changes: mode, reason, faults, the backend's fault
 /// code and details, drives enabled, the faulted drive's error history (each step of its read).
-type StatusKey = (u32, u32, u32, (u32, [u32; 3]), bool, [u32; 6]);
+type StatusKey = (
+    u32,
+    u32,
+    u32,
+    (u32, [u32; 3]),
+    bool,
+    [u32; 6],
+    (shm_schema::MotionKind, bool),
+);
 
 /// Why the I/O thread could not serve.
 #[derive(Debug, thiserror::Error)]
@@ -673,7 +706,9 @@ pub fn io_loop(
         // a new subscriber (the operator command) gets the last status from the history now,
         // not with the next publish
         let _ = status.update_connections();
-        // the status: every period, and at once when the mode, the reason or a fault changes
+        // the status: every period, and at once when the mode, the reason, a fault or the
+        // motion changes
+        let (motion, arrived, joint_rad, base_m, motion_target_rad) = shared.motion();
         let key = (
             shared.mode.load(Ordering::Acquire),
             shared.reason.load(Ordering::Acquire),
@@ -681,6 +716,7 @@ pub fn io_loop(
             shared.backend_fault(),
             shared.drives_enabled.load(Ordering::Acquire),
             shared.backend_fault_history(),
+            (motion, arrived),
         );
         if last_status.elapsed() >= settings.status_period || last_published != Some(key) {
             last_status = Instant::now();
@@ -703,6 +739,11 @@ pub fn io_loop(
                 traces_copied: lender.copied(),
                 uptime_ms: shared.started.elapsed().as_millis() as u64,
                 drives_enabled: u32::from(key.4),
+                motion: motion as u32,
+                motion_arrived: u32::from(arrived),
+                joint_rad,
+                base_m,
+                motion_target_rad,
                 stats: shared.stats.summary(),
                 commands: shared.stats.command_summary(),
             };

@@ -13,6 +13,8 @@ pub mod config;
 pub mod executor;
 pub mod handoff;
 pub(crate) mod io;
+pub mod motion;
+pub mod motion_config;
 pub mod rt;
 pub(crate) mod rtsys;
 pub(crate) mod sd_notify;
@@ -127,8 +129,14 @@ pub const RT_STACK: usize = 1024 * 1024;
 /// safe state.
 pub fn run_sim(model: Model, config: DaemonConfig, clock: Clock) -> Result<(), DaemonError> {
     let options = SimOptions::for_model(&model);
-    let backend = SimBackend::new(Simulator::new(model, options, Default::default()));
-    run(backend, config, clock)
+    let mut sim = Simulator::new(model, options, Default::default());
+    // the simulated leg starts standing at rest at the stand height, as a robot put down on
+    // its stand would (the default state has the foot below the ground, and the leg would be
+    // shot into the air before the first rollout places it)
+    if let Some(standing) = sim.standing_state(config.motion.stand_height_m, 0.0) {
+        sim.reset(standing);
+    }
+    run(SimBackend::new(sim), config, clock)
 }
 
 /// Runs the daemon on the CANopen drives and encoder behind `bus` (SocketCAN on the robot),
@@ -236,6 +244,7 @@ pub fn run<B: Backend + Send + 'static>(
         .ok();
     let max_ticks = (config.rollout.max_duration_s * 1e3).round() as usize;
     let robot = config.robot_params();
+    let motion = config.motion_config();
     let rt_cfg = config.rt;
     let rt_shared = Arc::clone(&shared);
     let rt = std::thread::Builder::new()
@@ -252,7 +261,7 @@ pub fn run<B: Backend + Send + 'static>(
             rt_shared
                 .realtime_priority
                 .store(setup.fifo, Ordering::Relaxed);
-            let mut exec = Executor::new(backend, robot, max_ticks);
+            let mut exec = Executor::new(backend, robot, max_ticks).with_motion(motion);
             rt::rt_loop(&mut exec, &rt_shared, clock, LoopLimits::default());
         })
         .map_err(|e| DaemonError::Thread("RT", e))?;
@@ -372,6 +381,7 @@ pub fn latency(
     let options = SimOptions::for_model(&model);
     let backend = SimBackend::new(Simulator::new(model, options, Default::default()));
     let robot = config.robot_params();
+    let motion = config.motion_config();
     let rt_cfg = config.rt;
     let cycles = (duration_s * 1e3).round() as u64;
     let allocations_before = alloc_count::watched_allocations();
@@ -381,7 +391,7 @@ pub fn latency(
         .stack_size(RT_STACK)
         .spawn(move || {
             let setup = setup_rt_thread(&rt_cfg);
-            let mut exec = Executor::new(backend, robot, 10_000);
+            let mut exec = Executor::new(backend, robot, 10_000).with_motion(motion);
             rt::rt_loop(
                 &mut exec,
                 &rt_shared,

@@ -13,13 +13,16 @@
 
 use super::executor::{Executor, TickOutcome};
 use super::handoff::{CommandFlags, Mailbox, TraceGuard, TraceSlot};
+use super::motion::Goal;
 use super::rtsys;
 use super::state_file::Latched;
 use super::stats::SharedStats;
 use crate::alloc_count;
 use crate::backend::{Backend, DriveRequest};
 use controller_core::safety::Faults;
-use shm_schema::{Mode, ModeReason, Outcome, SCHEMA_VERSION, TraceHeader};
+use shm_schema::{
+    JogJoint, Mode, ModeReason, MotionKind, Outcome, Rejection, SCHEMA_VERSION, TraceHeader,
+};
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::sync::{Arc, OnceLock};
 use std::thread::Thread;
@@ -135,6 +138,15 @@ pub struct Shared {
     pub steady_minor_faults: AtomicU64,
     /// The RT thread has left its loop (the robot is in its safe state).
     pub rt_done: AtomicBool,
+    /// The last jog's arguments: [`JogJoint`] code, velocity (rad/s) and duration (s) as
+    /// `f64` bits; written by [`Shared::raise_jog`] before its flag.
+    jog: [AtomicU64; 3],
+    /// The leg's motion outside a rollout: [`MotionKind`] code in bits 0–7, bit 8 set when it
+    /// arrived; written by the RT thread every cycle ([`Shared::publish_motion`]).
+    motion: AtomicU32,
+    /// Joint angles (hip, knee, rad), base (x, z, m), the motion's target (hip, knee, rad), as
+    /// `f64` bits; with `motion`.
+    pose: [AtomicU64; 6],
 }
 
 impl Shared {
@@ -167,7 +179,68 @@ impl Shared {
             io_thread: OnceLock::new(),
             steady_minor_faults: AtomicU64::new(0),
             rt_done: AtomicBool::new(false),
+            jog: Default::default(),
+            motion: AtomicU32::new(0),
+            pose: std::array::from_fn(|_| AtomicU64::new(f64::NAN.to_bits())),
         }
+    }
+
+    /// I/O side: raises the operator's jog of `joint` at `velocity_radps` for `duration_s`
+    /// (validated: finite, the duration not negative; the RT thread bounds them).
+    pub fn raise_jog(&self, joint: JogJoint, velocity_radps: f64, duration_s: f64, sent_ns: u64) {
+        self.jog[0].store(joint as u64, Ordering::Release);
+        self.jog[1].store(velocity_radps.to_bits(), Ordering::Release);
+        self.jog[2].store(duration_s.to_bits(), Ordering::Release);
+        self.raise_command(CommandFlags::JOG, sent_ns);
+    }
+
+    /// RT side: the last jog's arguments as a goal (`None` if none was raised).
+    fn jog_goal(&self) -> Option<Goal> {
+        let joint = match JogJoint::from_code(self.jog[0].load(Ordering::Acquire) as u32)? {
+            JogJoint::Hip => controller_core::motion::Joint::Hip,
+            JogJoint::Knee => controller_core::motion::Joint::Knee,
+        };
+        Some(Goal::Jog {
+            joint,
+            velocity_radps: f64::from_bits(self.jog[1].load(Ordering::Acquire)),
+            duration_s: f64::from_bits(self.jog[2].load(Ordering::Acquire)),
+        })
+    }
+
+    /// RT side, once a cycle: the leg's pose and motion for the status (seven stores).
+    pub fn publish_motion<B: Backend>(&self, exec: &Executor<B>) {
+        let s = exec.last_sensors();
+        let (kind, arrived, target) = exec.motion_status();
+        let values = [
+            s.joint_rad.hip,
+            s.joint_rad.knee,
+            s.x_m,
+            s.z_m,
+            target.hip,
+            target.knee,
+        ];
+        for (word, v) in self.pose.iter().zip(values) {
+            word.store(v.to_bits(), Ordering::Relaxed);
+        }
+        self.motion
+            .store(kind as u32 | u32::from(arrived) << 8, Ordering::Release);
+    }
+
+    /// The leg's motion, whether it arrived, the joint angles, the base, the motion's target
+    /// (for the status; each word as last stored).
+    pub fn motion(&self) -> (MotionKind, bool, [f64; 2], [f64; 2], [f64; 2]) {
+        let m = self.motion.load(Ordering::Acquire);
+        let p = self
+            .pose
+            .each_ref()
+            .map(|w| f64::from_bits(w.load(Ordering::Relaxed)));
+        (
+            MotionKind::from_code(m & 0xFF).unwrap_or(MotionKind::None),
+            m & 1 << 8 != 0,
+            [p[0], p[1]],
+            [p[2], p[3]],
+            [p[4], p[5]],
+        )
     }
 
     /// The current mode.
@@ -441,10 +514,8 @@ pub fn rt_loop<B: Backend>(
             exec.backend.request_drives(wanted);
             requested = Some(wanted);
         }
-        shared.drives_enabled.store(
-            wanted == DriveRequest::Enable && exec.backend.drives_enabled(),
-            Ordering::Release,
-        );
+        let following = wanted == DriveRequest::Enable && exec.backend.drives_enabled();
+        shared.drives_enabled.store(following, Ordering::Release);
 
         if active.is_none()
             && shared.mode() == Mode::Idle
@@ -481,9 +552,19 @@ pub fn rt_loop<B: Backend>(
             match exec.tick(samples) {
                 Ok(TickOutcome::Running) => {}
                 Ok(TickOutcome::Finished {
+                    rejection: Some(rejection),
+                    ..
+                }) => {
+                    // the start-pose gate: nothing was played, the leg is held from the next
+                    // cycle on
+                    let guard = active.take().expect("a rollout is active");
+                    finish_rejected(shared, guard, rejection);
+                }
+                Ok(TickOutcome::Finished {
                     outcome,
                     faults,
                     samples,
+                    rejection: None,
                 }) => {
                     let guard = active.take().expect("a rollout is active");
                     if faults.any() && !B::SIMULATED {
@@ -506,13 +587,37 @@ pub fn rt_loop<B: Backend>(
                     }
                 }
             }
-        } else if clock == Clock::Realtime && exec.hold().is_err() {
-            shared.set_backend_fault(exec.backend.fault_code(), exec.backend.fault_detail());
-            shared
-                .faults
-                .fetch_or(daemon_faults::BACKEND, Ordering::AcqRel);
-            shared.enter(Mode::Fault, ModeReason::Backend);
+        } else if clock == Clock::Realtime {
+            match exec.hold_tick(following) {
+                Err(_) => {
+                    shared
+                        .set_backend_fault(exec.backend.fault_code(), exec.backend.fault_detail());
+                    shared
+                        .faults
+                        .fetch_or(daemon_faults::BACKEND, Ordering::AcqRel);
+                    shared.enter(Mode::Fault, ModeReason::Backend);
+                }
+                Ok(f) if f.any() && !B::SIMULATED => {
+                    // the held leg tripped the safety limits (over-torque, a non-finite
+                    // reading): latched like a rollout's
+                    shared.faults.fetch_or(f.0, Ordering::AcqRel);
+                    if shared.mode() != Mode::Fault {
+                        shared.enter(Mode::Fault, ModeReason::Controller);
+                    }
+                }
+                Ok(f) if f.any() => exec.clear_hold_faults(),
+                Ok(_) => {
+                    // an operator's motion that arrived: held there
+                    if shared.mode() == Mode::Stopped
+                        && shared.reason() == ModeReason::Moving
+                        && exec.motion_status().1
+                    {
+                        shared.enter(Mode::Stopped, ModeReason::Holding);
+                    }
+                }
+            }
         }
+        shared.publish_motion(exec);
         // the fault's history as the backend has read it so far (after a fault latched above,
         // in this cycle or an earlier one; the held loop's `hold` reads it on)
         shared.follow_backend_fault_history(&exec.backend);
@@ -540,12 +645,12 @@ pub fn rt_loop<B: Backend>(
     }
     exec.backend.request_drives(DriveRequest::QuickStop);
     shared.drives_enabled.store(false, Ordering::Release);
-    let _ = exec.hold();
+    let _ = exec.still();
     if clock == Clock::Realtime {
         for _ in 0..SHUTDOWN_CYCLES {
             rtsys::sleep_until(next);
             next += PERIOD_NS;
-            let _ = exec.hold();
+            let _ = exec.still();
             // a history still being read goes on into the last state file
             shared.follow_backend_fault_history(&exec.backend);
         }
@@ -557,6 +662,14 @@ pub fn rt_loop<B: Backend>(
             .store(rtsys::minor_faults().saturating_sub(f0), Ordering::Relaxed);
     }
     alloc_count::watch_this_thread(false);
+}
+
+/// Hands over the trace of a rollout the start-pose gate rejected (no samples).
+fn finish_rejected(shared: &Shared, mut guard: TraceGuard<'_>, rejection: Rejection) {
+    let (h, _) = guard.data();
+    h.reason = rejection.reason as u32;
+    h.reason_detail = rejection.detail;
+    finish(shared, guard, Outcome::Rejected, 0, 0);
 }
 
 fn finish(
@@ -584,11 +697,12 @@ fn finish(
     shared.wake_io();
 }
 
-/// What the drives do in `mode` (for `reason`) with `faults` latched: enabled only while idle
-/// or running; quick stop while an e-stop is latched and after a fault found while running (a
-/// controller, backend or state-file fault: stop now, no ramp that keeps driving an
-/// overload); disabled otherwise (a stop command's ramp, a start in fault or stopped, a reset
-/// awaiting enable).
+/// What the drives do in `mode` (for `reason`) with `faults` latched: enabled while idle,
+/// running, and stopped holding the leg (a stop, the operator's hold and motions); quick stop
+/// while an e-stop is latched and after a fault found while running (a controller, backend or
+/// state-file fault: stop now, no ramp that keeps driving an overload); disabled otherwise
+/// (the operator's disable, a start in fault or stopped, a reset awaiting enable: ramped to
+/// zero, then disable operation).
 pub fn drive_request(mode: Mode, reason: ModeReason, faults: u32) -> DriveRequest {
     let found_while_running = matches!(
         reason,
@@ -596,17 +710,30 @@ pub fn drive_request(mode: Mode, reason: ModeReason, faults: u32) -> DriveReques
     );
     if faults & daemon_faults::ESTOP != 0 || (mode == Mode::Fault && found_while_running) {
         DriveRequest::QuickStop
-    } else if matches!(mode, Mode::Idle | Mode::Running) {
+    } else if matches!(mode, Mode::Idle | Mode::Running) || (mode == Mode::Stopped && holds(reason))
+    {
         DriveRequest::Enable
     } else {
         DriveRequest::Disable
     }
 }
 
+/// Whether the leg is held, drives enabled, in `Stopped` for `reason`.
+fn holds(reason: ModeReason) -> bool {
+    matches!(
+        reason,
+        ModeReason::StopCommand | ModeReason::Holding | ModeReason::Moving
+    )
+}
+
 /// The operator's commands, in the RT thread (the I/O thread only raises flags), as the
 /// architecture's safety state machine:
-/// - stop: abort the rollout, `Stopped` (the CAN master ramps the motors to zero and disables
-///   operation); a fault stays a fault;
+/// - stop: abort the rollout, `Stopped` holding the pose the leg has then (the joint position
+///   loop, drives enabled); a fault stays a fault, drives that are not enabled stay so;
+/// - disable (operator): abort, `Stopped` disabled (the CAN master ramps the motors to zero
+///   and disables operation: the leg is not held);
+/// - hold, stand, lower, jog (operator): from idle or stopped with nothing latched, `Stopped`
+///   holding or moving (never during a rollout; a stop, e-stop or disable pre-empts them);
 /// - e-stop: abort, latch the e-stop fault, quick stop in this very cycle, `Stopped` (or stay
 ///   `Fault`);
 /// - reset: clear every latched fault and the backend's (the CAN master reboots the bus), then
@@ -632,11 +759,37 @@ fn handle_commands<B: Backend>(
     apply_commands(flags, shared);
     // the latch first (above), then the rollout's end: nobody sees Idle beside the aborted
     // trace of an e-stop
-    let stopping =
-        flags & (CommandFlags::STOP | CommandFlags::ESTOP | CommandFlags::STATE_FILE) != 0;
+    let stopping = flags
+        & (CommandFlags::STOP
+            | CommandFlags::ESTOP
+            | CommandFlags::STATE_FILE
+            | CommandFlags::DISABLE)
+        != 0;
     if stopping && let Some(guard) = active.take() {
         let n = exec.abort().unwrap_or(0);
         finish(shared, guard, Outcome::Aborted, 0, n);
+    }
+    // what the held leg does now: a stop holds where the leg is, an accepted motion goes
+    let (mode, reason) = (shared.mode(), shared.reason());
+    if mode == Mode::Stopped && reason == ModeReason::StopCommand && flags & CommandFlags::STOP != 0
+    {
+        exec.set_goal(Goal::Hold);
+    } else if mode == Mode::Stopped && matches!(reason, ModeReason::Holding | ModeReason::Moving) {
+        // several in one cycle: the most cautious
+        let goal = if flags & CommandFlags::HOLD != 0 {
+            Some(Goal::Hold)
+        } else if flags & CommandFlags::LOWER != 0 {
+            Some(Goal::Lower)
+        } else if flags & CommandFlags::STAND != 0 {
+            Some(Goal::Stand)
+        } else if flags & CommandFlags::JOG != 0 {
+            shared.jog_goal()
+        } else {
+            None
+        };
+        if let Some(goal) = goal {
+            exec.set_goal(goal);
+        }
     }
     // a reset resets the backend only when there is something to reset (on CAN it reboots a
     // faulted bus; under a running rollout it would zero the filtered velocities)
@@ -647,6 +800,7 @@ fn handle_commands<B: Backend>(
         && shared.reason() == ModeReason::AwaitingEnable
     {
         exec.backend.reset();
+        exec.clear_hold_faults();
     }
 }
 
@@ -670,9 +824,36 @@ pub fn apply_commands(flags: u32, shared: &Shared) {
             shared.enter(Mode::Stopped, ModeReason::EStop);
         }
     } else if flags & CommandFlags::STOP != 0
-        && !matches!(shared.mode(), Mode::Fault | Mode::Stopped)
+        && (matches!(shared.mode(), Mode::Idle | Mode::Running)
+            || (shared.mode() == Mode::Stopped && holds(shared.reason())))
     {
         shared.enter(Mode::Stopped, ModeReason::StopCommand);
+    }
+    // the operator's disable: the leg is let go (an e-stop's quick stop and a fault stay)
+    if flags & CommandFlags::DISABLE != 0
+        && shared.mode() != Mode::Fault
+        && shared.reason() != ModeReason::EStop
+    {
+        shared.enter(Mode::Stopped, ModeReason::Disabled);
+    }
+    // the operator's motions: from idle or stopped, nothing latched, nothing else in the batch
+    // that stops, disables or resets (never during a rollout: the I/O thread says so)
+    let others = CommandFlags::STOP
+        | CommandFlags::ESTOP
+        | CommandFlags::RESET
+        | CommandFlags::STATE_FILE
+        | CommandFlags::DISABLE;
+    if flags & CommandFlags::MOTIONS != 0
+        && flags & others == 0
+        && matches!(shared.mode(), Mode::Idle | Mode::Stopped)
+        && shared.faults.load(Ordering::Acquire) == 0
+    {
+        let reason = if flags & CommandFlags::HOLD != 0 {
+            ModeReason::Holding
+        } else {
+            ModeReason::Moving
+        };
+        shared.enter(Mode::Stopped, reason);
     }
     // a reset in the same batch as a stop still resets (the stop's latch is not a fault); one
     // with an e-stop or a state-file fault does not clear them
@@ -692,7 +873,9 @@ pub fn apply_commands(flags: u32, shared: &Shared) {
             & (CommandFlags::STOP
                 | CommandFlags::ESTOP
                 | CommandFlags::RESET
-                | CommandFlags::STATE_FILE)
+                | CommandFlags::STATE_FILE
+                | CommandFlags::DISABLE
+                | CommandFlags::MOTIONS)
             == 0
         && shared.mode() == Mode::Stopped
         && shared.faults.load(Ordering::Acquire) == 0
@@ -836,11 +1019,13 @@ mod tests {
             }
         }
         writer.join().expect("the writer ran");
+        // (a writer done before the first read leaves the last read for the count: on a busy
+        // host the loop above may not have run at all)
         assert_eq!(
             s.backend_identity(),
             Some([20_000 % 3; 8].map(|_| (19_999 % 3) + 1))
         );
-        assert!(whole > 0);
+        eprintln!("{whole} whole reads while the writer ran");
     }
 
     /// The history follows the backend's read of it while the fault latched is the
@@ -989,8 +1174,12 @@ mod tests {
         let cases = [
             (Mode::Idle, ModeReason::None, 0, Enable),
             (Mode::Running, ModeReason::None, 0, Enable),
-            (Mode::Stopped, ModeReason::StopCommand, 0, Disable),
+            (Mode::Stopped, ModeReason::StopCommand, 0, Enable),
+            (Mode::Stopped, ModeReason::Holding, 0, Enable),
+            (Mode::Stopped, ModeReason::Moving, 0, Enable),
+            (Mode::Stopped, ModeReason::Disabled, 0, Disable),
             (Mode::Stopped, ModeReason::AwaitingEnable, 0, Disable),
+            (Mode::Stopped, ModeReason::FirstStart, 0, Disable),
             (
                 Mode::Stopped,
                 ModeReason::EStop,

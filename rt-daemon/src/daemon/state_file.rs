@@ -274,10 +274,15 @@ pub fn startup(found: &Result<Option<StateRecord>, StateFileError>, hold_idle: b
         _ if r.faults != 0 || r.backend_fault != 0 => {
             kept(Mode::Fault, ModeReason::LatchedBeforeRestart)
         }
+        // a leg that was held (a stop, the operator's hold or motion) is not held again by a
+        // start alone: the drives wait for the operator's enable
         "stopped" => Latched {
             mode: Mode::Stopped,
             reason: match reason {
-                ModeReason::None => ModeReason::StopCommand,
+                ModeReason::None
+                | ModeReason::StopCommand
+                | ModeReason::Holding
+                | ModeReason::Moving => ModeReason::AwaitingEnable,
                 r => r,
             },
             ..Latched::IDLE
@@ -455,10 +460,26 @@ mod tests {
                 Mode::Fault,
                 ModeReason::Backend,
             ),
+            // a held leg is not held again by a start alone; a disabled one stays disabled
             (
                 record(true, Mode::Stopped, ModeReason::StopCommand, 0),
                 Mode::Stopped,
-                ModeReason::StopCommand,
+                ModeReason::AwaitingEnable,
+            ),
+            (
+                record(true, Mode::Stopped, ModeReason::Holding, 0),
+                Mode::Stopped,
+                ModeReason::AwaitingEnable,
+            ),
+            (
+                record(true, Mode::Stopped, ModeReason::Moving, 0),
+                Mode::Stopped,
+                ModeReason::AwaitingEnable,
+            ),
+            (
+                record(true, Mode::Stopped, ModeReason::Disabled, 0),
+                Mode::Stopped,
+                ModeReason::Disabled,
             ),
             (
                 record(true, Mode::Idle, ModeReason::None, 1),
