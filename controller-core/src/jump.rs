@@ -288,6 +288,11 @@ impl JumpController {
         })
     }
 
+    /// The settings.
+    pub fn config(&self) -> &JumpConfig {
+        &self.config
+    }
+
     /// The current phase.
     pub fn phase(&self) -> JumpPhase {
         self.phase

@@ -37,12 +37,24 @@ pub struct MotionLimits {
     /// catch up later at more than the rate. Default 0.05 rad.
     pub max_lead_rad: f64,
     /// Integral gain, Nm/(rad·s): what the held load feed-forward does not carry (another pose,
-    /// another load: standing up from a squat) is taken up over about K_p/K_i seconds. Bounded
-    /// with the torque (no wind-up past it). Default 60 Nm/(rad·s).
+    /// another load: standing up from a squat) is taken up over about K_p/K_i seconds. It
+    /// integrates only while the torque is below its bound, and is itself bounded by
+    /// `max_hold_load_nm`. Default 60 Nm/(rad·s).
     pub ki_nm_per_rad_s: f64,
     /// Largest joint torque the position loop asks for, Nm (a blocked joint sits there rather
     /// than winding its spring up to the over-torque fault). Default 20 Nm (the drive's).
     pub max_torque_nm: f64,
+    /// Largest motor velocity a slow motion commands, rad/s (joint side): a hold taken over
+    /// from a moving leg brakes it at this, not at the drive's limit. Default 3 rad/s.
+    pub max_motor_radps: f64,
+    /// A leg whose joints are both slower than this is at rest, rad/s: only then is the load
+    /// its springs carry taken as the hold's feed-forward (a moving or landing leg's is not a
+    /// static load). Default 0.2 rad/s.
+    pub rest_radps: f64,
+    /// Largest load taken as the hold's feed-forward, Nm: a spring wound up against a block
+    /// is not a load to keep pushing with. Default 16 Nm (the simulated leg standing carries
+    /// 10–14 Nm on its knee at base heights of 0.4–0.25 m).
+    pub max_hold_load_nm: f64,
     /// Hip gains.
     pub hip: SeaGains,
     /// Knee gains.
@@ -57,6 +69,9 @@ impl Default for MotionLimits {
             max_lead_rad: 0.05,
             ki_nm_per_rad_s: 60.0,
             max_torque_nm: 20.0,
+            max_motor_radps: 3.0,
+            rest_radps: 0.2,
+            max_hold_load_nm: 16.0,
             hip: SeaGains::slow_motion(),
             knee: SeaGains::slow_motion(),
         }
@@ -73,6 +88,7 @@ pub struct PoseMotion {
     velocity: Joints,
     integral_nm: Joints,
     load_nm: Joints,
+    at_rest: bool,
 }
 
 impl PoseMotion {
@@ -90,12 +106,27 @@ impl PoseMotion {
             && limits.ki_nm_per_rad_s.is_finite()
             && limits.ki_nm_per_rad_s >= 0.0
             && limits.max_torque_nm.is_finite()
-            && limits.max_torque_nm > 0.0;
+            && limits.max_torque_nm > 0.0
+            && limits.max_motor_radps.is_finite()
+            && limits.max_motor_radps > 0.0
+            && limits.rest_radps.is_finite()
+            && limits.max_hold_load_nm.is_finite();
         if !ok {
             return None;
         }
         let d = s.deflection_rad();
-        let bound = |t: f64| t.clamp(-limits.max_torque_nm, limits.max_torque_nm);
+        let at_rest = libm::fabs(s.joint_vel_radps.hip) <= limits.rest_radps
+            && libm::fabs(s.joint_vel_radps.knee) <= limits.rest_radps;
+        // the load of a leg at rest, if it is one a static pose can carry; none otherwise (the
+        // integral takes up what is missing)
+        let load = |c: f64, d: f64| {
+            let t = c * d;
+            if at_rest && libm::fabs(t) <= limits.max_hold_load_nm {
+                t
+            } else {
+                0.0
+            }
+        };
         Some(Self {
             limits,
             setpoint: s.joint_rad,
@@ -104,9 +135,10 @@ impl PoseMotion {
             velocity: Joints::default(),
             integral_nm: Joints::default(),
             load_nm: Joints::new(
-                bound(limits.hip.spring_nm_per_rad * d.hip),
-                bound(limits.knee.spring_nm_per_rad * d.knee),
+                load(limits.hip.spring_nm_per_rad, d.hip),
+                load(limits.knee.spring_nm_per_rad, d.knee),
             ),
+            at_rest,
         })
     }
 
@@ -152,6 +184,12 @@ impl PoseMotion {
         }
     }
 
+    /// Whether the leg was at rest when this motion took it (its load fed forward); a hold
+    /// taken from a moving leg is taken again once it is at rest.
+    pub fn taken_at_rest(&self) -> bool {
+        self.at_rest
+    }
+
     /// The setpoint now, rad.
     pub fn setpoint(&self) -> Joints {
         self.setpoint
@@ -178,14 +216,21 @@ impl PoseMotion {
         };
         let a = self.limits.accel_radps2;
         let lead = self.limits.max_lead_rad;
-        let advance = |set: &mut f64, vel: &mut f64, target: f64, rate: f64, q: f64| {
+        let advance = |set: &mut f64, vel: &mut f64, target: f64, rate: f64, q: f64, dq: f64| {
             let e = target - *set;
             // the speed that can still stop at the target, bounded by the rate
             let reach = libm::sqrt(2.0 * a * libm::fabs(e)).min(rate);
             let mut want = if e >= 0.0 { reach } else { -reach };
-            // too far ahead of the joint: wait for it
-            if q.is_finite() && (*set - q) * want > lead * libm::fabs(want) {
-                want = 0.0;
+            // too far ahead of the joint, counting what it gains on a slower joint while it
+            // brakes: wait for it
+            if want != 0.0 && q.is_finite() && dq.is_finite() {
+                let dir = if want > 0.0 { 1.0 } else { -1.0 };
+                let ahead = (*set - q) * dir;
+                let gaining = ((*vel - dq) * dir).max(0.0);
+                let while_braking = gaining * libm::fabs(*vel) / (2.0 * a);
+                if ahead + while_braking > lead {
+                    want = 0.0;
+                }
             }
             *vel += (want - *vel).clamp(-a * dt, a * dt);
             let next = *set + *vel * dt;
@@ -203,6 +248,7 @@ impl PoseMotion {
             self.target.hip,
             self.rate.hip,
             s.joint_rad.hip,
+            s.joint_vel_radps.hip,
         );
         advance(
             &mut self.setpoint.knee,
@@ -210,50 +256,43 @@ impl PoseMotion {
             self.target.knee,
             self.rate.knee,
             s.joint_rad.knee,
+            s.joint_vel_radps.knee,
         );
         let l = self.limits;
-        // the integral of the tracking error (at most about the lead limit while moving, so it
-        // winds up little), bounded by the torque
-        let integrate = |i: &mut f64, set: f64, q: f64| {
-            if q.is_finite() {
-                *i = (*i + l.ki_nm_per_rad_s * (set - q) * dt)
-                    .clamp(-l.max_torque_nm, l.max_torque_nm);
-            }
-        };
-        integrate(
-            &mut self.integral_nm.hip,
-            self.setpoint.hip,
-            s.joint_rad.hip,
-        );
-        integrate(
-            &mut self.integral_nm.knee,
-            self.setpoint.knee,
-            s.joint_rad.knee,
-        );
         // the damping acts on the tracking error's rate (the setpoint's velocity fed forward),
-        // so the leg follows a moving setpoint without the lag of −K_d·φ̇ alone
-        let one = |g: &SeaGains, st: SeaState, set: f64, v_set: f64, ff: f64| {
-            let t = (g.kp_nm_per_rad * (set - st.joint_rad)
+        // so the leg follows a moving setpoint without the lag of −K_d·φ̇ alone; the integral
+        // of the tracking error only while the torque is not at its bound (no wind-up against
+        // a block or a hand), itself bounded by the largest hold load
+        let one = |g: &SeaGains, st: SeaState, set: f64, v_set: f64, load: f64, i: &mut f64| {
+            let pd = g.kp_nm_per_rad * (set - st.joint_rad)
                 + g.kd_nms_per_rad * (v_set - st.joint_vel_radps)
-                + ff)
-                .clamp(-l.max_torque_nm, l.max_torque_nm);
+                + load;
+            if libm::fabs(pd + *i) < l.max_torque_nm && st.joint_rad.is_finite() {
+                *i = (*i + l.ki_nm_per_rad_s * (set - st.joint_rad) * dt)
+                    .clamp(-l.max_hold_load_nm, l.max_hold_load_nm);
+            }
+            let t = (pd + *i).clamp(-l.max_torque_nm, l.max_torque_nm);
             g.torque_to_motor_velocity(&st, t)
+                .clamp(-l.max_motor_radps, l.max_motor_radps)
         };
         let (hs, ks) = crate::jump::sea_states(s);
+        let (sp, v, load) = (self.setpoint, self.velocity, self.load_nm);
         Command::new(
             one(
                 &l.hip,
                 hs,
-                self.setpoint.hip,
-                self.velocity.hip,
-                self.load_nm.hip + self.integral_nm.hip,
+                sp.hip,
+                v.hip,
+                load.hip,
+                &mut self.integral_nm.hip,
             ),
             one(
                 &l.knee,
                 ks,
-                self.setpoint.knee,
-                self.velocity.knee,
-                self.load_nm.knee + self.integral_nm.knee,
+                sp.knee,
+                v.knee,
+                load.knee,
+                &mut self.integral_nm.knee,
             ),
         )
     }
@@ -327,6 +366,10 @@ mod tests {
     /// A joint that follows the setpoint exactly.
     fn following(m: &PoseMotion, s: &Sensors) -> Sensors {
         let mut n = *s;
+        n.joint_vel_radps = Joints::new(
+            (m.setpoint().hip - s.joint_rad.hip) / 1e-3,
+            (m.setpoint().knee - s.joint_rad.knee) / 1e-3,
+        );
         n.joint_rad = m.setpoint();
         n
     }
@@ -384,21 +427,21 @@ mod tests {
         for _ in 0..3000 {
             cmd = m.step(&s, 1e-3);
         }
-        // the leg never moved: the setpoint waits past the lead limit by what it takes to brake
-        // from the speed it had (here as much again)
+        // the leg never moved: the setpoint waits at the lead limit (it braked in time)
         let lead = m.setpoint().hip;
         assert!(
-            lead > limits.max_lead_rad && lead < 2.0 * limits.max_lead_rad + 1e-3,
+            lead > 0.5 * limits.max_lead_rad && lead <= limits.max_lead_rad + 1e-3,
             "{:?}",
             m.setpoint()
         );
         assert!(!m.arrived());
-        // the integral took the torque up to its bound, and no further
+        // the torque asked for stays within its bound, the motor within its slow-motion speed
         let g = limits.hip;
         let bound = g.deflection_gain_per_s
             * (s.joint_rad.hip + limits.max_torque_nm / g.spring_nm_per_rad - s.motor_rad.hip);
+        let w = cmd.w_des_radps.hip;
         assert!(
-            (cmd.w_des_radps.hip - bound).abs() < 1e-9,
+            w > 0.0 && w <= bound.min(limits.max_motor_radps) + 1e-9,
             "{cmd:?} vs {bound}"
         );
     }

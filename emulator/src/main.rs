@@ -61,6 +61,11 @@ struct Cli {
     /// fault schedule never starts (it waits for both drives).
     #[arg(long = "absent", value_name = "NODE", value_parser = parse_node)]
     absent: Vec<canopen::NodeId>,
+    /// The drives kept power since a daemon configured them (their 100 ms heartbeat on from the
+    /// start, no boot-up): what a daemon restarted on a powered robot finds, and what makes a
+    /// stored calibration trusted. Default: the drives have just been powered on.
+    #[arg(long)]
+    kept_power: bool,
 }
 
 /// A node id of the emulated robot: 1 (hip), 2 (knee) or 3 (base encoder).
@@ -113,6 +118,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         faults: cli.faults,
         fault_after_us: cli.fault_after_ms.saturating_mul(1000),
         absent: cli.absent,
+        kept_power_heartbeat_ms: cli.kept_power.then_some(100),
         ..base
     };
     emulator::robot::run_on_socketcan(config, &cli.can_iface)?;

@@ -55,7 +55,7 @@ pub trait Backend {
     fn restore(&mut self, snapshot: &Self::Snapshot);
     /// Gets the robot into `pose` before a rollout, with the payload-compensation force
     /// `compensation_force_n`. The simulator resets its state; hardware leaves the motion to
-    /// the controller's prepare phase and only checks it can.
+    /// the daemon's start-pose gate (`daemon::motion`) and only checks it can.
     fn prepare(&mut self, pose: &StartPose, compensation_force_n: f64) -> Result<(), Self::Error>;
     /// This tick's sensor readings.
     fn read(&mut self) -> Result<Sensors, Self::Error>;
@@ -112,6 +112,13 @@ pub trait Backend {
     /// enabled with Enable requested); always for the simulator.
     fn drives_enabled(&self) -> bool {
         true
+    }
+    /// Whether the position counters kept counting since a stored calibration could have been
+    /// taken (CAN: both drives kept power since a master configured them, heard before the
+    /// boot's NMT reset, and none booted again since); `None` while not known yet. Always for
+    /// the simulator, whose angles are absolute.
+    fn counters_kept(&self) -> Option<bool> {
+        Some(true)
     }
 }
 

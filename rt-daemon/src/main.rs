@@ -164,6 +164,9 @@ enum CtlAction {
         #[arg(long, default_value_t = 20.0)]
         wait_s: f64,
     },
+    /// Take the joints' zeros: with the leg hanging free in the reference pose ([calibration]
+    /// reference_rad), the drives disabled (no spring load), the leg still.
+    Calibrate,
     /// Move one joint slowly (a direction check), the other held; then hold.
     Jog {
         /// The joint.
@@ -340,6 +343,7 @@ fn ctl(
         CtlAction::Enable => simple(shm_schema::CommandKind::Enable),
         CtlAction::Hold => simple(shm_schema::CommandKind::Hold),
         CtlAction::Disable => simple(shm_schema::CommandKind::Disable),
+        CtlAction::Calibrate => simple(shm_schema::CommandKind::Calibrate),
         CtlAction::Stand { wait_s } => {
             motion_wait = wait_s;
             simple(shm_schema::CommandKind::Stand)

@@ -1,7 +1,9 @@
 //! The RT loop allocates nothing after start and takes no minor page fault in steady state:
 //! this test binary installs the counting allocator, runs the loop in process (freerun) through
-//! rollouts of all three tasks, a stop, a reset and an enable, and reads the counters. Guards
-//! against a `Vec`, a `format!` or a lazily grown buffer slipping into the loop.
+//! rollouts of all three tasks, a stop, a disable, a reset and an enable, and (realtime, the leg
+//! left where it is) through the hold, the operator's stand, jog and calibrate, a jump through
+//! the start-pose gate and a hop it rejects, and reads the counters. Guards against a `Vec`, a
+//! `format!` or a lazily grown buffer slipping into the loop.
 
 use rt_daemon::alloc_count::{CountingAlloc, watched_allocations};
 use rt_daemon::backend::SimBackend;
@@ -103,6 +105,14 @@ fn the_loop_allocates_nothing_and_takes_no_page_faults() {
     shared.commands.raise(CommandFlags::STOP);
     shared.wake_rt();
     wait_for_mode(Mode::Stopped);
+    // a held leg has nothing to reset: disable it first
+    shared.commands.raise(CommandFlags::DISABLE);
+    shared.wake_rt();
+    let start = Instant::now();
+    while shared.reason() != shm_schema::ModeReason::Disabled {
+        assert!(start.elapsed() < Duration::from_secs(10), "no disable");
+        std::thread::sleep(Duration::from_millis(1));
+    }
     // reset, then enable (an enable in the same batch as a reset is not taken)
     shared.commands.raise(CommandFlags::RESET);
     shared.wake_rt();
@@ -129,4 +139,109 @@ fn the_loop_allocates_nothing_and_takes_no_page_faults() {
         0,
         "minor page faults in steady state"
     );
+}
+
+/// The held leg, the operator's motions and the start-pose gate (realtime: the hold only runs
+/// on the realtime clock), with the leg left where it is.
+#[test]
+fn the_hold_the_motions_and_the_gate_allocate_nothing() {
+    let shared = Arc::new(Shared::new(shm_schema::MAX_TRACE_SAMPLES));
+    let model = Model::default_model();
+    let options = SimOptions::for_model(&model);
+    let mut sim = Simulator::new(model, options, Default::default());
+    let standing = sim.standing_state(0.35, 0.0).expect("reachable");
+    sim.reset(standing);
+    let mut backend = SimBackend::new(sim);
+    backend.start = rt_daemon::backend::SimStart::AsLeft;
+    let before = watched_allocations();
+    let rt_shared = Arc::clone(&shared);
+    let rt = std::thread::Builder::new()
+        .stack_size(1 << 20)
+        .spawn(move || {
+            let mut exec = Executor::new(backend, RobotParams::default(), 30_000);
+            rt_loop(
+                &mut exec,
+                &rt_shared,
+                Clock::Realtime,
+                LoopLimits {
+                    max_cycles: None,
+                    warmup_cycles: 500,
+                },
+            );
+        })
+        .expect("a thread");
+    let raise = |flag: u32| {
+        shared.raise_command(flag, 0);
+        shared.wake_rt();
+    };
+    let wait = |what: &str, done: &dyn Fn() -> bool| {
+        let start = Instant::now();
+        while !done() {
+            assert!(start.elapsed() < Duration::from_secs(20), "no {what}");
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    };
+    let held =
+        || shared.mode() == Mode::Stopped && shared.reason() == shm_schema::ModeReason::Holding;
+    raise(CommandFlags::STAND);
+    wait("stand", &held);
+    shared.raise_jog(shm_schema::JogJoint::Knee, -0.3, 0.5, 0);
+    shared.wake_rt();
+    std::thread::sleep(Duration::from_millis(50));
+    wait("jog", &held);
+    raise(CommandFlags::ENABLE);
+    wait("enable", &|| shared.mode() == Mode::Idle);
+    let run = |task: Task| -> (Outcome, u32) {
+        let params = match task {
+            Task::Hop => controller_core::hop::INITIAL_HOP_THETA.to_vec(),
+            _ => controller_core::jump::INITIAL_JUMP_THETA.to_vec(),
+        };
+        let req = RolloutRequest::new(task, 7, &params)
+            .validate()
+            .expect("valid");
+        assert!(shared.mailbox.post(&req));
+        shared.wake_rt();
+        let start = Instant::now();
+        loop {
+            if let Some(mut g) = shared.trace.begin_read() {
+                let (h, _) = g.data();
+                return (Outcome::from_code(h.outcome).expect("an outcome"), h.reason);
+            }
+            assert!(start.elapsed() < Duration::from_secs(30), "no trace");
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    };
+    // the jump from where the stand and jog left the leg: through the gate
+    let (outcome, _) = run(Task::VerticalJump);
+    assert_eq!(outcome, Outcome::Completed);
+    // the hop's hanging start is not there: rejected at the gate
+    let (outcome, reason) = run(Task::Hop);
+    assert_eq!(
+        (outcome, reason),
+        (
+            Outcome::Rejected,
+            shm_schema::RejectReason::HangingStartMissing as u32
+        )
+    );
+    raise(CommandFlags::STOP);
+    wait("stop", &|| shared.mode() == Mode::Stopped);
+    raise(CommandFlags::DISABLE);
+    wait("disable", &|| {
+        shared.reason() == shm_schema::ModeReason::Disabled
+    });
+    // (refused while the leg still moves after the disable: asked again until taken)
+    let start = Instant::now();
+    while shared.calibration_seq.load(Ordering::Acquire) == 0 {
+        raise(CommandFlags::CALIBRATE);
+        std::thread::sleep(Duration::from_millis(200));
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "no calibrate: {:?}",
+            shared.calibration()
+        );
+    }
+    shared.shutdown.store(true, Ordering::Release);
+    shared.wake_rt();
+    rt.join().expect("the RT thread");
+    assert_eq!(watched_allocations() - before, 0, "the RT loop allocated");
 }

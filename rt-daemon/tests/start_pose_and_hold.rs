@@ -269,3 +269,67 @@ fn the_held_leg_stays_and_stand_lower_and_jog_keep_their_rate_and_ranges() {
     // the hip held, but on the ground the knee's motion moves the body and the hip with it
     assert!((after.hip - before.hip).abs() < 0.1);
 }
+
+/// A stop in flight: the hold takes the leg over while it moves, brakes it at the slow-motion
+/// motor speed without feeding forward the springs' momentary load, and holds it once at rest.
+#[test]
+fn a_leg_stopped_in_flight_is_braked_slowly_and_held_at_rest() {
+    let motion = MotionConfig::default();
+    let mut exec = standing_at(Model::default_model(), 0.4, motion);
+    let req = RolloutRequest::new(Task::VerticalJump, 1, &INITIAL_JUMP_THETA)
+        .validate()
+        .expect("valid");
+    exec.start(&req).expect("starts");
+    let mut samples = vec![TraceSample::default(); MAX_TRACE_SAMPLES];
+    let mut i = 0;
+    loop {
+        exec.tick(&mut samples).expect("ticks");
+        if samples[i].phase == phase::FLIGHT {
+            break;
+        }
+        i += 1;
+        assert!(i < 5000, "never flew");
+    }
+    // the stop
+    exec.abort();
+    let mut fastest: f64 = 0.0;
+    let mut held_at = None;
+    for k in 0..5000 {
+        let faults = exec.hold_tick(true).expect("ticks");
+        assert!(!faults.any(), "tick {k}: {faults:?}");
+        let s = exec.last_sensors();
+        // after the drives' own response to the new command (their velocity loop, ≈ 30 Hz)
+        if k >= 100 {
+            fastest = fastest
+                .max(s.motor_vel_radps.hip.abs())
+                .max(s.motor_vel_radps.knee.abs());
+        }
+        if held_at.is_none() && exec.motion_status().1 {
+            held_at = Some(k);
+        }
+    }
+    let s = exec.last_sensors();
+    println!(
+        "stopped in flight: motors at most {fastest:.2} rad/s from 0.1 s after the stop, held after {held_at:?} ms, base z {:.3} m",
+        s.z_m
+    );
+    assert!(held_at.is_some(), "never came to rest and held");
+    assert!(s.joint_vel_radps.hip.abs() < 0.05 && s.joint_vel_radps.knee.abs() < 0.05);
+    // the motors were moving at the stop (the jump's flight posture, up to the drives' 10
+    // rad/s), then no faster than the slow motions' motor speed plus what the landing's impact
+    // pushes through the springs (3.9 against 3 rad/s measured)
+    assert!(fastest <= 1.5 * motion.limits.max_motor_radps, "{fastest}");
+}
+
+/// A stand sent while the drives walk up (not yet following) is taken once they follow.
+#[test]
+fn a_motion_sent_before_the_drives_follow_is_taken_when_they_do() {
+    let mut exec = standing_at(Model::default_model(), 0.35, MotionConfig::default());
+    exec.set_goal(Goal::Stand);
+    for _ in 0..20 {
+        exec.hold_tick(false).expect("ticks");
+    }
+    assert_eq!(exec.motion_status().0, MotionKind::None);
+    exec.hold_tick(true).expect("ticks");
+    assert_eq!(exec.motion_status().0, MotionKind::Stand);
+}

@@ -46,11 +46,15 @@ pub enum CommandKind {
     /// Move one joint ([`Command::joint`]) at [`Command::velocity_radps`] for
     /// [`Command::duration_s`], both bounded by the daemon, the other joint held; then hold.
     Jog = 9,
+    /// Take the joints' zero offsets from the leg as it is now, in the configured reference
+    /// pose, hanging free with the drives not enabled (no spring load: motor and joint agree);
+    /// refused while the drives hold the leg or it moves.
+    Calibrate = 10,
 }
 
 impl CommandKind {
     /// Every kind, in code order.
-    pub const ALL: [CommandKind; 9] = [
+    pub const ALL: [CommandKind; 10] = [
         CommandKind::Stop,
         CommandKind::EStop,
         CommandKind::Reset,
@@ -60,6 +64,7 @@ impl CommandKind {
         CommandKind::Stand,
         CommandKind::Lower,
         CommandKind::Jog,
+        CommandKind::Calibrate,
     ];
 
     /// The kind of a wire code.
@@ -74,6 +79,7 @@ impl CommandKind {
             7 => Some(CommandKind::Stand),
             8 => Some(CommandKind::Lower),
             9 => Some(CommandKind::Jog),
+            10 => Some(CommandKind::Calibrate),
             _ => None,
         }
     }
@@ -90,6 +96,7 @@ impl CommandKind {
             CommandKind::Stand => "stand",
             CommandKind::Lower => "lower",
             CommandKind::Jog => "jog",
+            CommandKind::Calibrate => "calibrate",
         }
     }
 
@@ -245,7 +252,7 @@ mod tests {
             .validate()
             .is_err()
         );
-        for kind in [0, 10, u32::MAX] {
+        for kind in [0, 11, u32::MAX] {
             assert!(
                 Command {
                     kind,

@@ -21,14 +21,15 @@ pub use request::{
     MAX_PARAMS, RejectReason, Rejection, RolloutRequest, SettingsRange, Task, TaskSettings,
     ValidRequest,
 };
-pub use status::{CommandStats, LoopStats, Mode, ModeReason, MotionKind, Status};
+pub use status::{CalibrationState, CommandStats, LoopStats, Mode, ModeReason, MotionKind, Status};
 pub use trace::{MAX_TRACE_SAMPLES, Outcome, TraceHeader, TraceSample, phase};
 
 /// Version of the message layout; part of every service name and every message, so that a
 /// daemon and a learner built from different schemas never exchange data. (8: the operator's
-/// motion commands with their arguments in [`Command`], the status's pose and motion
-/// ([`Status::joint_rad`], [`Status::motion`]), the start-pose rejections
-/// ([`RejectReason::StartPoseNotReached`] and after it); 7: the status carries the backend
+/// motion commands with their arguments in [`Command`] and `calibrate`, the status's pose,
+/// motion and calibration ([`Status::joint_rad`], [`Status::motion`], [`Status::calibration`]),
+/// the start-pose and calibration rejections ([`RejectReason::StartPoseNotReached`] and after
+/// it); 7: the status carries the backend
 /// fault's details and the faulted drive's error history.)
 pub const SCHEMA_VERSION: u32 = 8;
 

@@ -207,6 +207,9 @@ pub enum RejectReason {
     /// the start height (the foot is not on the ground). Detail as for
     /// [`RejectReason::HangingStartMissing`].
     BaseNotAtStartHeight = 14,
+    /// The joints are not calibrated (the robot's angles would be wrong). Detail: the
+    /// [`crate::CalibrationState`] code.
+    NotCalibrated = 15,
 }
 
 impl RejectReason {
@@ -228,6 +231,7 @@ impl RejectReason {
             12 => RejectReason::StartPoseNotReached,
             13 => RejectReason::HangingStartMissing,
             14 => RejectReason::BaseNotAtStartHeight,
+            15 => RejectReason::NotCalibrated,
             _ => return None,
         })
     }
@@ -376,6 +380,13 @@ impl core::fmt::Display for Rejection {
                     "the hop starts hanging with the base at z = {needed:.3} m, and it is at {z:.3} m: the robot cannot lift itself there; hang the leg at that height (the glider held), then send again"
                 )
             }
+            RejectReason::NotCalibrated => write!(
+                f,
+                "the joints are not calibrated ({})",
+                crate::CalibrationState::from_code(d)
+                    .unwrap_or(crate::CalibrationState::None)
+                    .text()
+            ),
             RejectReason::BaseNotAtStartHeight => {
                 let (z, needed) = Self::pair(d);
                 write!(

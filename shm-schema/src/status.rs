@@ -82,6 +82,13 @@ pub enum ModeReason {
     Moving = 13,
     /// The operator disabled the drives: the leg is not held.
     Disabled = 14,
+    /// The calibration file could not be read or parsed (kept beside as `….bad`).
+    CalibrationFileDamaged = 15,
+    /// The calibration file is not this daemon's (another robot, format or version).
+    CalibrationFileForeign = 16,
+    /// A rollout was rejected because the leg did not reach its start posture (on the robot:
+    /// the leg is held where it is until the operator has looked at it).
+    StartPoseNotReached = 17,
 }
 
 impl ModeReason {
@@ -103,6 +110,9 @@ impl ModeReason {
             12 => ModeReason::Holding,
             13 => ModeReason::Moving,
             14 => ModeReason::Disabled,
+            15 => ModeReason::CalibrationFileDamaged,
+            16 => ModeReason::CalibrationFileForeign,
+            17 => ModeReason::StartPoseNotReached,
             _ => return None,
         })
     }
@@ -125,6 +135,11 @@ impl ModeReason {
             ModeReason::Holding => "holding its pose for the operator",
             ModeReason::Moving => "moving slowly for the operator",
             ModeReason::Disabled => "the drives disabled by the operator (the leg is not held)",
+            ModeReason::CalibrationFileDamaged => "the calibration file is damaged",
+            ModeReason::CalibrationFileForeign => "the calibration file is not this daemon's",
+            ModeReason::StartPoseNotReached => {
+                "a rollout's start posture was not reached (the leg is held where it is)"
+            }
         }
     }
 
@@ -141,7 +156,70 @@ impl ModeReason {
             ModeReason::StateFileUnwritable => {
                 "check the state directory (disk full? permissions?), then reset and enable"
             }
+            ModeReason::StartPoseNotReached => {
+                "check the leg (blocked? folded?), bring it near with ctl stand, then enable"
+            }
+            ModeReason::CalibrationFileDamaged | ModeReason::CalibrationFileForeign => {
+                "reset, then calibrate again (ctl calibrate) and enable"
+            }
             _ => "check the robot, then reset and enable",
+        }
+    }
+}
+
+/// Whether the joint angles are calibrated ([`Status::calibration`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum CalibrationState {
+    /// No calibration: on the robot, rollouts and motions are refused.
+    None = 0,
+    /// A stored calibration, waiting for the drives to show they kept power since it was taken
+    /// (their encoders count from where they were; CAN: the heartbeats heard before the boot).
+    Checking = 1,
+    /// Calibrated: the joint angles are the robot's.
+    Calibrated = 2,
+    /// The stored calibration was dropped: the drives were powered off since (or booted
+    /// again), so their encoders count from a new zero.
+    Dropped = 3,
+    /// Not needed: a simulation's angles are its own.
+    NotNeeded = 4,
+}
+
+impl CalibrationState {
+    /// The state of a wire code.
+    pub const fn from_code(code: u32) -> Option<CalibrationState> {
+        Some(match code {
+            0 => CalibrationState::None,
+            1 => CalibrationState::Checking,
+            2 => CalibrationState::Calibrated,
+            3 => CalibrationState::Dropped,
+            4 => CalibrationState::NotNeeded,
+            _ => return None,
+        })
+    }
+
+    /// Whether rollouts and motions may run.
+    pub const fn usable(self) -> bool {
+        matches!(
+            self,
+            CalibrationState::Calibrated | CalibrationState::NotNeeded
+        )
+    }
+
+    /// What it means, for people.
+    pub const fn text(self) -> &'static str {
+        match self {
+            CalibrationState::None => {
+                "not calibrated: hang the leg free in the reference pose, drives disabled, and run `ctl calibrate`"
+            }
+            CalibrationState::Checking => {
+                "stored, waiting for the drives to show they kept power since"
+            }
+            CalibrationState::Calibrated => "calibrated",
+            CalibrationState::Dropped => {
+                "dropped: the drives were powered off since it was taken (their encoders count from a new zero); calibrate again"
+            }
+            CalibrationState::NotNeeded => "not needed (simulation)",
         }
     }
 }
@@ -316,6 +394,20 @@ pub struct Status {
     pub base_m: [f64; 2],
     /// Where the motion goes (hip, knee), rad (NaN without one).
     pub motion_target_rad: [f64; 2],
+    /// [`CalibrationState`] code.
+    pub calibration: u32,
+    /// Why the last `calibrate` was refused (0: it was not; 1 the drives hold the leg, 2 the
+    /// leg moves, 3 no sensor reading yet, 4 a rollout runs, 5 a fault is latched).
+    pub calibration_refusal: u32,
+    /// Counts the calibrations taken since start (`ctl calibrate` waits for it to change).
+    pub calibration_seq: u32,
+    /// Zero.
+    pub reserved: u32,
+    /// When the calibration in use was taken, ms since the Unix epoch (0: none).
+    pub calibrated_unix_ms: u64,
+    /// The offsets in use (hip motor, hip joint, knee motor, knee joint), rad, added to the
+    /// drives' readings (zeros without a calibration).
+    pub calibration_offsets_rad: [f64; 4],
     /// Loop statistics.
     pub stats: LoopStats,
     /// Commands and their latency to the RT thread.
@@ -348,12 +440,12 @@ impl Status {
 
 const _: () = assert!(core::mem::size_of::<LoopStats>() == 72);
 const _: () = assert!(core::mem::size_of::<CommandStats>() == 40);
-const _: () = assert!(core::mem::size_of::<Status>() == 176 + 72 + 40);
+const _: () = assert!(core::mem::size_of::<Status>() == 232 + 72 + 40);
 // no padding before the statistics: the detail words fill the 8-byte row after
 // drives_enabled, the six history words three rows more, the two motion words one
 const _: () = assert!(core::mem::offset_of!(Status, backend_fault_history) == 96);
 const _: () = assert!(core::mem::offset_of!(Status, joint_rad) == 128);
-const _: () = assert!(core::mem::offset_of!(Status, stats) == 176);
+const _: () = assert!(core::mem::offset_of!(Status, stats) == 232);
 
 #[cfg(test)]
 mod tests {
@@ -361,12 +453,24 @@ mod tests {
 
     #[test]
     fn reason_codes_round_trip_and_unknown_ones_are_refused() {
-        for code in 0..=14 {
+        for code in 0..=17 {
             let r = ModeReason::from_code(code).expect("a reason");
             assert_eq!(r as u32, code);
             assert!(!r.text().is_empty());
         }
-        assert_eq!(ModeReason::from_code(15), None);
+        assert_eq!(ModeReason::from_code(18), None);
+        for code in 0..=4 {
+            let c = CalibrationState::from_code(code).expect("a state");
+            assert_eq!(c as u32, code);
+            assert_eq!(
+                c.usable(),
+                matches!(
+                    c,
+                    CalibrationState::Calibrated | CalibrationState::NotNeeded
+                )
+            );
+        }
+        assert_eq!(CalibrationState::from_code(5), None);
         for code in 0..=5 {
             let m = MotionKind::from_code(code).expect("a motion");
             assert_eq!(m as u32, code);
@@ -395,6 +499,12 @@ mod tests {
             joint_rad: [0.0; 2],
             base_m: [0.0; 2],
             motion_target_rad: [0.0; 2],
+            calibration: 0,
+            calibration_refusal: 0,
+            calibration_seq: 0,
+            reserved: 0,
+            calibrated_unix_ms: 0,
+            calibration_offsets_rad: [0.0; 4],
             stats: LoopStats::default(),
             commands: CommandStats::default(),
         };

@@ -117,9 +117,21 @@ impl Drop for Daemon {
 /// idle: a daemon started with it comes up idle, as after a clean restart (the CAN backend
 /// needs a state directory; a first start would come up stopped until `ctl enable`; a CAN
 /// daemon comes up idle only with `[can] enable_at_start = true`, as
-/// [`guest_can_config_with`] writes it).
+/// [`guest_can_config_with`] writes it). With a calibration of zero offsets, which is right
+/// for the emulator (its encoders read absolute angles) and trusted once its drives show they
+/// kept power: start it with `--kept-power` ([`start_emulator`]'s `extra`).
 pub fn idle_state_dir(robot: &str) -> tempfile::TempDir {
     let dir = tempfile::tempdir().expect("a state directory");
+    std::fs::write(
+        dir.path().join(format!("{robot}.calibration.toml")),
+        format!(
+            "format = \"rt-daemon-calibration\"\nversion = 1\nrobot = \"{robot}\"\n\
+             method = \"reference-pose\"\nreference_rad = [0.0, -0.05]\n\
+             offsets_rad = [0.0, 0.0, 0.0, 0.0]\ndrives = [0, 0, 0, 0, 0, 0, 0, 0]\n\
+             taken_unix_ms = 0\ntaken_utc = \"1970-01-01T00:00:00Z\"\n"
+        ),
+    )
+    .expect("the calibration file is written");
     std::fs::write(
         dir.path().join(format!("{robot}.state.toml")),
         format!(

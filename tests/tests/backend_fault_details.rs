@@ -168,6 +168,12 @@ fn ctl_json(shared: &Shared) -> serde_json::Value {
         joint_rad: [f64::NAN; 2],
         base_m: [f64::NAN; 2],
         motion_target_rad: [f64::NAN; 2],
+        calibration: 0,
+        calibration_refusal: 0,
+        calibration_seq: 0,
+        reserved: 0,
+        calibrated_unix_ms: 0,
+        calibration_offsets_rad: [0.0; 4],
         stats: LoopStats::default(),
         commands: CommandStats::default(),
     };

@@ -391,3 +391,97 @@ fn watch_prints_plain_lines_in_a_pipe_until_interrupted() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// `ctl calibrate` (here on the simulated leg, whose angles need none): refused while the
+/// drives hold the leg, taken with them disabled and kept in the state directory with its date;
+/// a restart loads it; a damaged calibration file starts the daemon in fault, kept as `.bad`.
+#[test]
+fn calibrate_is_taken_unloaded_kept_loaded_and_a_damaged_file_is_a_fault() {
+    let (d, dir) = enabled_daemon("calibrate");
+    let robot = d.robot.clone();
+    let (_, v) = ctl_status(&robot);
+    assert_eq!(v["calibration"], "not needed (simulation)", "{v}");
+    // enabled and idle: the leg is held, its springs loaded
+    let (code, _, err) = ctl(&["--robot", &robot, "calibrate"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("ctl disable"), "{err}");
+    let (code, _, err) = ctl(&["--robot", &robot, "disable"]);
+    assert_eq!(code, 0, "{err}");
+    // the leg comes to rest after the disable: asked until it is still
+    let start = Instant::now();
+    loop {
+        let (code, _, err) = ctl(&["--robot", &robot, "calibrate"]);
+        if code == 0 {
+            break;
+        }
+        assert!(err.contains("moves"), "{err}");
+        assert!(start.elapsed() < Duration::from_secs(10), "{err}");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let (_, v) = ctl_status(&robot);
+    assert_eq!(v["calibration"], "calibrated", "{v}");
+    assert!(
+        v["calibrated_utc"]
+            .as_str()
+            .is_some_and(|t| t.ends_with('Z')),
+        "{v}"
+    );
+    let file = dir.path().join(format!("{robot}.calibration.toml"));
+    let text = std::fs::read_to_string(&file).expect("the calibration file");
+    assert!(
+        text.contains("format = \"rt-daemon-calibration\""),
+        "{text}"
+    );
+    // the offsets that make the leg read the default reference pose (0, −0.05)
+    let offsets: Vec<f64> = v["calibration_offsets_rad"]
+        .as_array()
+        .expect("offsets")
+        .iter()
+        .map(|x| x.as_f64().expect("a number"))
+        .collect();
+    let q = v["joint_rad"].as_array().expect("angles");
+    assert!((q[0].as_f64().expect("hip")).abs() < 0.01, "{v}");
+    assert!((q[1].as_f64().expect("knee") + 0.05).abs() < 0.01, "{v}");
+    assert!(offsets.iter().any(|o| o.abs() > 0.1), "{v}");
+    let mut d = d;
+    let exit = d
+        .terminate(Duration::from_secs(10))
+        .expect("exits on SIGTERM");
+    assert!(exit.success(), "{exit}");
+    // a restart loads it
+    let mut d = Daemon::start_with(
+        &robot,
+        "realtime",
+        &["--state-dir", dir.path().to_str().expect("UTF-8")],
+    );
+    let v = wait_ctl_status(&robot, Duration::from_secs(5), |v| {
+        v["calibration"] == "calibrated"
+    });
+    assert_eq!(
+        v["calibration_offsets_rad"].as_array().map(Vec::len),
+        Some(4)
+    );
+    let exit = d
+        .terminate(Duration::from_secs(10))
+        .expect("exits on SIGTERM");
+    assert!(exit.success(), "{exit}");
+    // a damaged one is a fault, kept aside
+    std::fs::write(&file, "offsets_rad = [0.1,").expect("written");
+    let _d = Daemon::start_with(
+        &robot,
+        "realtime",
+        &["--state-dir", dir.path().to_str().expect("UTF-8")],
+    );
+    let (code, v) = ctl_status(&robot);
+    assert_eq!(code, 1, "{v}");
+    assert_eq!(
+        (&v["mode"], &v["reason"]),
+        (&"fault".into(), &"the calibration file is damaged".into()),
+        "{v}"
+    );
+    assert!(
+        dir.path()
+            .join(format!("{robot}.calibration.toml.bad"))
+            .exists()
+    );
+}

@@ -28,7 +28,10 @@ fn robot_on_the_bus_with(
     extra: &[&str],
     tpdo_timeout_cycles: u32,
 ) -> (LoggedChild, LoggedChild) {
-    let emulator = tests::start_emulator(2000, extra);
+    // drives that kept power: the stored calibration of `idle_state_dir` is trusted
+    let mut args = vec!["--kept-power"];
+    args.extend_from_slice(extra);
+    let emulator = tests::start_emulator(2000, &args);
     let config = std::env::temp_dir().join(format!("vcan-{robot}.toml"));
     std::fs::write(&config, guest_config(tpdo_timeout_cycles)).expect("the config is written");
     // as after a clean restart while idle (the drives are enabled at once)

@@ -58,7 +58,7 @@ fn lost_lines(log: &str) -> Vec<Lost> {
 #[ignore = "needs vcan: scripts/vm-can-test"]
 fn a_killed_daemon_leaves_the_drives_in_quick_stop_and_restarts_in_fault() {
     let robot = unique_robot("cankill");
-    let emulator = tests::start_emulator(0, &[]);
+    let emulator = tests::start_emulator(0, &["--kept-power"]);
     let config = std::env::temp_dir().join(format!("vcan-{robot}.toml"));
     std::fs::write(
         &config,

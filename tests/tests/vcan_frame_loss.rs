@@ -92,7 +92,7 @@ impl Robot {
     /// The emulator and a CAN daemon as after a clean restart while idle (drives enabled at once).
     fn start(tag: &str) -> Robot {
         let name = unique_robot(tag);
-        let emulator = tests::start_emulator(2000, &[]);
+        let emulator = tests::start_emulator(2000, &["--kept-power"]);
         let config = tempfile::NamedTempFile::new().expect("a config file");
         // heartbeats (every 100 ms) judged over 3 s, not 1 s, on both sides: one run of seven
         // (2026-12-15) faulted with "heartbeat lost" 1 s into a rollout while netem dropped 1 %,

@@ -96,6 +96,12 @@ pub struct MasterConfig {
     /// Where each signal comes from ([`crate::sensor_map`]); `None`: the profile's default
     /// map ([`SensorMap::for_profile`]).
     pub sensors: Option<SensorMap>,
+    /// Cycles the master listens to the bus before its NMT reset, 0: none. A drive still
+    /// producing heartbeats then (not a boot-up) kept the producer time a master configured,
+    /// which a power cycle or a reset node sets back to its power-on 0: so it kept power, and
+    /// its incremental encoder counters kept counting ([`Master::counters_kept`], what a stored
+    /// calibration needs). Give it more than the heartbeat period a previous master configured.
+    pub listen_cycles: u32,
 }
 
 /// The master's node id by default: 127, the highest CANopen node id. Devices ship with low
@@ -136,6 +142,7 @@ impl Default for MasterConfig {
             profile: DriveProfile::Epos2,
             quick_stop_rpm_per_s: DEFAULT_QUICK_STOP_RPM_PER_S,
             sensors: None,
+            listen_cycles: 0,
         }
     }
 }
@@ -351,6 +358,15 @@ pub struct Master {
     /// The faulted drive's error history, while or once read; and the cycle of the upload
     /// in flight.
     history: Option<(ErrorHistory, Option<u64>)>,
+    /// Each drive's heartbeat (not a boot-up) was heard before the NMT reset.
+    heard: [bool; 2],
+    /// A drive sent a boot-up before the NMT reset (it has just been powered on).
+    booted_unasked: bool,
+    /// Whether the drives kept power since a master last configured them
+    /// ([`Master::counters_kept`]); `None` while listening.
+    kept: Option<bool>,
+    /// The cycle the listen began (0, or the operator's reset).
+    listen_from: u64,
 }
 
 impl Master {
@@ -393,7 +409,20 @@ impl Master {
             arrived: false,
             heartbeat_next: 1,
             history: None,
+            heard: [false; 2],
+            booted_unasked: false,
+            kept: None,
+            listen_from: 0,
         }
+    }
+
+    /// Whether both drives kept power (and so their incremental encoder counters) since a
+    /// master last configured them: heard producing heartbeats in the listen before this
+    /// boot's NMT reset ([`MasterConfig::listen_cycles`]), no boot-up then, and none since (a
+    /// drive that booted again counts from 0 again). `None` while listening; `Some(false)`
+    /// without a listen.
+    pub fn counters_kept(&self) -> Option<bool> {
+        self.kept
     }
 
     /// The error history (0x1003) of the drive whose own fault holds the master in its safe
@@ -510,6 +539,7 @@ impl Master {
         *self = Master::new(self.config);
         self.counters = counters;
         self.now = now;
+        self.listen_from = now;
         self.request = request;
         self.heartbeat_next = heartbeat_next;
         for n in &mut self.nodes {
@@ -518,6 +548,10 @@ impl Master {
     }
 
     fn raise(&mut self, f: MasterFault) {
+        if matches!(f, MasterFault::NodeRebooted(_)) {
+            // its counters start from 0 again
+            self.kept = Some(false);
+        }
         if self.fault.is_none() {
             self.fault = Some(f);
             let signalled_by_the_drive = matches!(
@@ -608,6 +642,15 @@ impl Master {
         let reset_sent = self.reset_sent;
         match message {
             Message::Heartbeat(Heartbeat { node, state }) => {
+                if !reset_sent && (node == HIP || node == KNEE) {
+                    // the listen before the reset: a heartbeat is a drive that kept its
+                    // configuration, a boot-up one that has just been powered on
+                    if state == NmtState::BootUp {
+                        self.booted_unasked = true;
+                    } else {
+                        self.heard[usize::from(node != HIP)] = true;
+                    }
+                }
                 let Some(n) = self.session(node) else {
                     bump(&mut self.counters.unconfigured);
                     return;
@@ -871,6 +914,14 @@ impl Master {
             return;
         }
         if !self.reset_sent {
+            // listening first (the drives' heartbeats say whether they kept power)
+            if self.now <= self.listen_from + u64::from(self.config.listen_cycles)
+                && self.kept.is_none()
+            {
+                return;
+            }
+            self.kept
+                .get_or_insert(self.heard == [true; 2] && !self.booted_unasked);
             out(Nmt {
                 command: NmtCommand::ResetCommunication,
                 target: NmtTarget::All,

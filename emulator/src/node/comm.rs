@@ -90,6 +90,11 @@ impl Comm {
         self.nmt = state;
     }
 
+    /// The boot-up message queued at power-on is dropped (a node that did not just power on).
+    pub fn forget_boot_up(&mut self) {
+        self.outbox.clear();
+    }
+
     /// 0x1017 changed: the next heartbeat goes out at once, then with the new period.
     pub fn heartbeat_period_changed(&mut self) {
         self.heartbeat_due_us = None;

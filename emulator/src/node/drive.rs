@@ -158,6 +158,19 @@ pub struct DriveNode {
 }
 
 impl DriveNode {
+    /// The same drive as one that kept power since a master configured its heartbeat producer
+    /// to `heartbeat_ms` and then went away (a daemon restarted on a powered robot): no boot-up
+    /// on the bus, heartbeats from the start. (The emulated encoders read absolute angles, as
+    /// after a calibration; a real drive's count from where it was at power-on.)
+    pub fn kept_power(mut self, heartbeat_ms: u16) -> DriveNode {
+        self.comm.forget_boot_up();
+        let _ = self.objects.comm.write(
+            canopen::od::ObjectId::new(0x1017, 0),
+            Value::U16(heartbeat_ms),
+        );
+        self
+    }
+
     /// A drive that has just powered on: boot-up message queued, pre-operational, switch on
     /// disabled, no mode, the PDOs of `design/can.md` as its defaults.
     pub fn new(config: DriveConfig) -> DriveNode {

@@ -77,6 +77,10 @@ pub struct EmulatorConfig {
     pub fault_after_us: u64,
     /// Nodes left out (never on the bus: another device or stack plays them).
     pub absent: Vec<NodeId>,
+    /// The drives kept power since a master configured their heartbeat producer to this
+    /// many ms (no boot-up at start, heartbeats from the start: a daemon restarted on a
+    /// powered robot); `None`: just powered on.
+    pub kept_power_heartbeat_ms: Option<u16>,
 }
 
 impl EmulatorConfig {
@@ -93,6 +97,7 @@ impl EmulatorConfig {
             faults: Vec::new(),
             fault_after_us: 0,
             absent: Vec::new(),
+            kept_power_heartbeat_ms: None,
         }
     }
 
@@ -276,12 +281,16 @@ impl Emulator {
             SimBackend::new(Simulator::new(config.model, options, Default::default()));
         backend.prepare(&START_POSE, force)?;
         let drive = |node| {
-            DriveNode::new(DriveConfig {
+            let d = DriveNode::new(DriveConfig {
                 sync_timeout_us: config.sync_timeout_us,
                 rated_torque_nm,
                 personality: config.personality,
                 ..DriveConfig::new(node, conversions)
-            })
+            });
+            match config.kept_power_heartbeat_ms {
+                Some(ms) => d.kept_power(ms),
+                None => d,
+            }
         };
         let drives = [drive(HIP), drive(KNEE)];
         let encoder = EncoderNode::new(EncoderConfig {

@@ -237,6 +237,10 @@ impl<B: CanBus> Backend for CanBackend<B> {
         self.master.state() == MasterState::Operational
     }
 
+    fn counters_kept(&self) -> Option<bool> {
+        self.master.counters_kept()
+    }
+
     fn frames_lost(&self) -> u32 {
         let lost = self
             .counters

@@ -260,6 +260,7 @@ impl Operator {
         }
         self.poll()?;
         let before = self.last.map_or(0, |(s, _)| s.commands.applied);
+        let before_seq = self.last.map_or(0, |(s, _)| s.calibration_seq);
         self.commands
             .send_copy(c)
             .map_err(ipc_err("send the command"))
@@ -269,6 +270,14 @@ impl Operator {
             })?;
         if let Some(w) = &self.wake {
             let _ = w.notify();
+        }
+        if kind == CommandKind::Calibrate {
+            // taken (a new calibration) or refused (the reason in the status)
+            let taken = |s: &Status| s.calibration_seq != before_seq;
+            let s = self.wait_status(timeout, |s| {
+                s.commands.applied > before && (taken(s) || s.calibration_refusal != 0)
+            })?;
+            return Ok((s, taken(&s)));
         }
         let done = |s: &Status| done(kind, s);
         let s = self.wait_status(timeout, |s| s.commands.applied > before && done(s))?;
@@ -291,6 +300,10 @@ pub fn done(kind: CommandKind, s: &Status) -> bool {
             mode == Some(Mode::Stopped)
                 && s.mode_reason() == ModeReason::Disabled
                 && s.drives_enabled == 0
+        }
+        CommandKind::Calibrate => {
+            shm_schema::CalibrationState::from_code(s.calibration)
+                == Some(shm_schema::CalibrationState::Calibrated)
         }
         // accepted, and the drives follow (the motion's end is waited for apart)
         CommandKind::Hold | CommandKind::Stand | CommandKind::Lower | CommandKind::Jog => {
@@ -530,7 +543,16 @@ pub fn command(
             CommandKind::Reset if r.faulted => {
                 "a fault is latched again (it came back at once: check the robot)".into()
             }
+            CommandKind::Calibrate => {
+                crate::daemon::calibration::Refusal::from_code(s.calibration_refusal).map_or_else(
+                    || format!("the daemon did not confirm it within {timeout:?}"),
+                    |r| r.text().to_string(),
+                )
+            }
             k if k.moves() && r.faulted => "faults are latched: reset first".into(),
+            k if k.moves() && !r.calibration_usable => {
+                format!("the joints are {}", r.calibration)
+            }
             k if k.moves() && r.mode == "running" => {
                 "a rollout runs (a motion never interrupts one): stop first".into()
             }

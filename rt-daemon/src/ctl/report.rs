@@ -308,6 +308,14 @@ pub struct Report {
     pub joint_rad: Option<[f64; 2]>,
     /// The base (x, z) at the last cycle, m.
     pub base_m: Option<[f64; 2]>,
+    /// Whether the joints are calibrated, in words.
+    pub calibration: &'static str,
+    /// Rollouts and motions may run (calibrated, or a simulation).
+    pub calibration_usable: bool,
+    /// When the calibration in use was taken (UTC), if known.
+    pub calibrated_utc: Option<String>,
+    /// Its offsets: hip motor, hip joint, knee motor, knee joint, rad.
+    pub calibration_offsets_rad: [f64; 4],
     /// RT cycles run.
     pub cycles: u64,
     /// Cycles that woke a period or more late.
@@ -346,6 +354,12 @@ pub struct Report {
     pub schema_version: u32,
     /// The daemon reports a fault (mode fault, or a fault latched): the exit code 1.
     pub faulted: bool,
+}
+
+/// The status's calibration state.
+fn calibration_state(s: &Status) -> shm_schema::CalibrationState {
+    shm_schema::CalibrationState::from_code(s.calibration)
+        .unwrap_or(shm_schema::CalibrationState::None)
 }
 
 /// Both numbers, if both are finite.
@@ -401,6 +415,11 @@ impl Report {
             motion_target_rad: finite(s.motion_target_rad),
             joint_rad: finite(s.joint_rad),
             base_m: finite(s.base_m),
+            calibration: calibration_state(s).text(),
+            calibration_usable: calibration_state(s).usable(),
+            calibrated_utc: (s.calibrated_unix_ms != 0)
+                .then(|| crate::daemon::calibration::utc_text(s.calibrated_unix_ms)),
+            calibration_offsets_rad: s.calibration_offsets_rad,
             cycles: s.stats.cycles,
             overruns: s.stats.overruns,
             missed_periods: s.stats.missed_periods,
@@ -492,6 +511,21 @@ impl Report {
                 },
             ),
             ("leg", self.leg_text()),
+            (
+                "zeros",
+                match &self.calibrated_utc {
+                    Some(when) if self.calibration_usable => format!(
+                        "{} {when}: offsets motor/joint hip {:+.4}/{:+.4} rad, knee {:+.4}/{:+.4} rad",
+                        self.calibration,
+                        self.calibration_offsets_rad[0],
+                        self.calibration_offsets_rad[1],
+                        self.calibration_offsets_rad[2],
+                        self.calibration_offsets_rad[3]
+                    ),
+                    Some(when) => format!("{} (taken {when})", self.calibration),
+                    None => self.calibration.to_string(),
+                },
+            ),
             (
                 "loop",
                 format!(
@@ -595,6 +629,12 @@ mod tests {
             joint_rad: [0.5, -1.0],
             base_m: [0.0, 0.35],
             motion_target_rad: [0.6435, -1.287],
+            calibration: shm_schema::CalibrationState::Calibrated as u32,
+            calibration_refusal: 0,
+            calibration_seq: 1,
+            reserved: 0,
+            calibrated_unix_ms: 1_797_942_962_543,
+            calibration_offsets_rad: [0.1, -0.2, 0.3, -0.4],
             stats: LoopStats::default(),
             commands: CommandStats::default(),
         }
@@ -608,8 +648,13 @@ mod tests {
             t.contains("hip +0.500 rad, knee -1.000 rad, base x +0.000 m z 0.350 m; stand to hip +0.643 rad, knee -1.287 rad"),
             "{t}"
         );
+        assert!(
+            t.contains("zeros:    calibrated 2026-12-22T12:36:02Z: offsets motor/joint hip +0.1000/-0.2000 rad, knee +0.3000/-0.4000 rad"),
+            "{t}"
+        );
         let v: serde_json::Value = serde_json::from_str(&r.json()).expect("JSON");
         assert_eq!(v["motion"], "stand");
+        assert_eq!(v["calibration_usable"], true);
         assert_eq!(v["joint_rad"][1], -1.0);
         let mut s = status();
         s.joint_rad = [f64::NAN; 2];

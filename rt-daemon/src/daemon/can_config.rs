@@ -105,6 +105,10 @@ pub struct CanConfig {
     pub bitrate_bit_s: u32,
     /// Heartbeat producer time configured on every node, ms.
     pub heartbeat_ms: u16,
+    /// How long the master listens before its NMT reset, ms: drives heard producing
+    /// heartbeats kept power since a master configured them, so their encoder counters (and a
+    /// stored calibration) are still good. More than `heartbeat_ms`; default 2 × 100 + 50.
+    pub listen_ms: u32,
     /// A heartbeat missing this long is a fault, ms (the consumer time).
     pub heartbeat_timeout_ms: u32,
     /// A cyclic TPDO may be missing this many consecutive cycles.
@@ -165,6 +169,7 @@ impl Default for CanConfig {
             iface: "can0".into(),
             bitrate_bit_s: 1_000_000,
             heartbeat_ms: m.heartbeat_ms,
+            listen_ms: 2 * u32::from(m.heartbeat_ms) + 50,
             heartbeat_timeout_ms: m.heartbeat_timeout_cycles,
             tpdo_timeout_cycles: m.tpdo_timeout_cycles,
             status_every: m.status_every,
@@ -251,6 +256,7 @@ impl CanConfig {
             quick_stop_rpm_per_s: self.quick_stop_rpm_per_s,
             // a map that `validate` refuses: the profile's
             sensors: self.sensor_map().ok(),
+            listen_cycles: self.listen_ms,
         }
     }
 
@@ -385,6 +391,15 @@ impl CanConfig {
                 ),
             );
         }
+        if self.listen_ms <= u32::from(self.heartbeat_ms) || self.listen_ms > 10_000 {
+            return bad(
+                "can.listen_ms",
+                format!(
+                    "must exceed heartbeat_ms ({} ms), so that a drive that kept power is heard, and be at most 10 000 ms; got {} ms",
+                    self.heartbeat_ms, self.listen_ms
+                ),
+            );
+        }
         if self.status_every == 0
             || self.tpdo_timeout_cycles == 0
             || self.boot_timeout_ms == 0
@@ -499,6 +514,9 @@ mod tests {
             m,
             MasterConfig {
                 sensors: Some(SensorMap::for_profile(DriveProfile::Epos2)),
+                // the daemon listens for the drives' heartbeats before its boot (the master's
+                // own default is not to: its cycle-exact tests boot at once)
+                listen_cycles: 250,
                 ..MasterConfig::default()
             },
             "the defaults are the master's"
@@ -517,6 +535,13 @@ mod tests {
                     ..d.clone()
                 },
                 "master_node",
+            ),
+            (
+                CanConfig {
+                    listen_ms: 100,
+                    ..d.clone()
+                },
+                "listen_ms",
             ),
             (
                 CanConfig {

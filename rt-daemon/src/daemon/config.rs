@@ -203,6 +203,8 @@ pub struct DaemonConfig {
     pub state: StateConfig,
     /// Slow motion outside a rollout and the start-pose gate.
     pub motion: super::motion_config::MotionSection,
+    /// How `ctl calibrate` takes the joints' zeros.
+    pub calibration: super::calibration::CalibrationSection,
 }
 
 impl Default for DaemonConfig {
@@ -216,6 +218,7 @@ impl Default for DaemonConfig {
             can: super::can_config::CanConfig::default(),
             state: StateConfig::default(),
             motion: super::motion_config::MotionSection::default(),
+            calibration: super::calibration::CalibrationSection::default(),
         }
     }
 }
@@ -329,6 +332,22 @@ impl DaemonConfig {
         }
         self.motion
             .validate(&self.robot_params(), &self.safety_limits(), path)?;
+        let c = &self.calibration;
+        let limits = self.safety_limits();
+        let (h, k) = (limits.hip_range_rad, limits.knee_range_rad);
+        let [rh, rk] = c.reference_rad;
+        if !(rh.is_finite() && rk.is_finite() && rh >= h.0 && rh <= h.1 && rk >= k.0 && rk <= k.1) {
+            return bad(
+                "calibration.reference_rad",
+                format!("[{rh}, {rk}] is outside the joint ranges (hip {h:?}, knee {k:?} rad)"),
+            );
+        }
+        if !(c.still_radps.is_finite() && c.still_radps > 0.0) {
+            return bad(
+                "calibration.still_radps",
+                format!("must be positive and finite, got {}", c.still_radps),
+            );
+        }
         self.can.validate(path)
     }
 
@@ -384,6 +403,7 @@ mod tests {
         assert_eq!(c.rollout, d.rollout);
         assert_eq!(c.status, d.status);
         assert_eq!(c.motion, d.motion);
+        assert_eq!(c.calibration, d.calibration);
     }
 
     fn refusal(text: &str) -> (String, String) {

@@ -6,6 +6,7 @@
 //! The offline tools ([`crate::rollout`]) drive the same executor to completion, so the daemon
 //! and the tests run one implementation.
 
+use super::calibration::{Calibration, CalibrationSection, Offsets, Refusal};
 use super::motion::{Gate, GateStep, Goal, Holder, MotionConfig};
 use crate::backend::{Backend, StartPose};
 use controller_core::hop::{HopConfig, HopController, HopPhase, HopStep, MAX_STEPS, hop_policy};
@@ -13,9 +14,12 @@ use controller_core::jump::{
     JumpConfig, JumpController, JumpPhase, JumpRecord, initial_jump_policy,
 };
 use controller_core::kinematics::LegGeometry;
+use controller_core::motion::PoseCheck;
 use controller_core::safety::{Faults, Safety, SafetyLimits};
 use controller_core::{Command, Joints, Sensors};
-use shm_schema::{MotionKind, Outcome, Rejection, Task, TraceSample, ValidRequest};
+use shm_schema::{
+    CalibrationState, MotionKind, Outcome, Rejection, Task, TraceSample, ValidRequest,
+};
 
 /// The control tick, s.
 pub const DT_S: f64 = 1e-3;
@@ -102,6 +106,8 @@ struct Job {
     gate: Option<Gate>,
     /// The safety limits of the gate's motion.
     gate_safety: Safety,
+    /// A jump's thrust has begun (its start checked once more then).
+    thrust_begun: bool,
 }
 
 /// The prepare phase of a jump does not depend on the policy (it only uses the settings), and
@@ -131,6 +137,9 @@ pub enum StartError {
     /// The backend could not get to the start pose.
     #[error("the backend cannot reach the start pose")]
     Backend,
+    /// The joints are not calibrated (a robot's angles would be wrong).
+    #[error("the joints are not calibrated ({})", .0.text())]
+    NotCalibrated(CalibrationState),
 }
 
 /// What a tick did.
@@ -167,8 +176,14 @@ pub struct Executor<B: Backend> {
     cache_samples: Box<[TraceSample]>,
     /// The leg between rollouts.
     holder: Holder,
-    /// The last sensor reading (NaN before the first).
+    /// The last sensor reading, calibrated (NaN before the first).
     last: Sensors,
+    /// The last sensor reading as the backend gave it.
+    last_raw: Sensors,
+    /// The joints' offsets and whether they are trusted.
+    calibration: Calibration,
+    /// How `calibrate` takes them.
+    calibrating: CalibrationSection,
 }
 
 impl<B: Backend> Executor<B> {
@@ -185,13 +200,83 @@ impl<B: Backend> Executor<B> {
             pending: None,
             cache_samples: vec![TraceSample::default(); PREPARE_CACHE_TICKS].into_boxed_slice(),
             holder: Holder::new(MotionConfig::default(), robot_limits(&robot)),
-            last: Sensors {
-                z_m: f64::NAN,
-                x_m: f64::NAN,
-                joint_rad: Joints::new(f64::NAN, f64::NAN),
-                ..Sensors::default()
-            },
+            last: NOT_READ,
+            last_raw: NOT_READ,
+            calibration: Calibration::at_start(None, B::SIMULATED),
+            calibrating: CalibrationSection::default(),
         }
+    }
+
+    /// The same executor with the joints' offsets `stored` at the last calibration (trusted
+    /// once the backend shows its counters kept counting: [`Executor::follow_counters`]).
+    pub fn with_calibration(mut self, stored: Option<Offsets>, how: CalibrationSection) -> Self {
+        self.calibration = Calibration::at_start(stored, B::SIMULATED);
+        self.calibrating = how;
+        self
+    }
+
+    /// The calibration in use.
+    pub fn calibration(&self) -> &Calibration {
+        &self.calibration
+    }
+
+    /// Once a cycle: the backend's verdict on its position counters (a stored calibration
+    /// becomes trusted or is dropped).
+    pub fn follow_counters(&mut self) {
+        self.calibration
+            .follow_counters(self.backend.counters_kept());
+    }
+
+    /// The operator's calibration: the offsets that make the last reading the reference pose
+    /// (`[calibration]`), if the leg is unloaded (`drives_hold` false: the drives do not hold
+    /// it), still (every joint and motor slower than the section's `still_radps`) and read, and
+    /// no rollout runs.
+    pub fn calibrate(&mut self, drives_hold: bool) -> Result<Offsets, Refusal> {
+        let reference = self.calibrating.reference();
+        let still_radps = self.calibrating.still_radps;
+        if self.job.is_some() {
+            return Err(Refusal::Running);
+        }
+        if drives_hold {
+            return Err(Refusal::DrivesHold);
+        }
+        let raw = self.last_raw;
+        if !(raw.is_finite() && raw.joint_rad.is_finite() && raw.motor_rad.is_finite()) {
+            return Err(Refusal::NoReading);
+        }
+        let fastest = [
+            raw.joint_vel_radps.hip,
+            raw.joint_vel_radps.knee,
+            raw.motor_vel_radps.hip,
+            raw.motor_vel_radps.knee,
+        ]
+        .into_iter()
+        .map(f64::abs)
+        .fold(0.0, f64::max);
+        // (NaN velocities count as moving)
+        if fastest.is_nan() || fastest > still_radps {
+            return Err(Refusal::Moving);
+        }
+        let offsets = Offsets::from_reference(&raw, reference);
+        self.calibration = Calibration {
+            state: CalibrationState::Calibrated,
+            offsets: Some(offsets),
+        };
+        // the held pose was taken in the old angles
+        self.holder.release();
+        Ok(offsets)
+    }
+
+    /// This tick's reading, calibrated.
+    fn read(&mut self) -> Result<Sensors, B::Error> {
+        let raw = self.backend.read()?;
+        self.last_raw = raw;
+        let mut s = raw;
+        if let Some(o) = &self.calibration.offsets {
+            o.apply(&mut s);
+        }
+        self.last = s;
+        Ok(s)
     }
 
     /// The same executor with `motion` for the hold, the operator's motions and the start-pose
@@ -223,6 +308,11 @@ impl<B: Backend> Executor<B> {
         self.holder.set_goal(goal);
     }
 
+    /// The operator's motion not yet taken is dropped.
+    pub fn forget_goal(&mut self) {
+        self.holder.forget_goal();
+    }
+
     /// The operator's reset: the hold's latched faults go.
     pub fn clear_hold_faults(&mut self) {
         self.holder.clear();
@@ -233,8 +323,7 @@ impl<B: Backend> Executor<B> {
     /// the safety limits; otherwise the safe command, and the held pose is forgotten. Returns
     /// the faults the hold latched.
     pub fn hold_tick(&mut self, following: bool) -> Result<Faults, B::Error> {
-        let s = self.backend.read()?;
-        self.last = s;
+        let s = self.read()?;
         let cmd = if following {
             self.holder.step(&s, DT_S)
         } else {
@@ -281,6 +370,9 @@ impl<B: Backend> Executor<B> {
     /// Builds the task's controller and gets the backend to the start pose (no allocation:
     /// the controllers are plain values).
     pub fn start(&mut self, req: &ValidRequest) -> Result<(), StartError> {
+        if !self.calibration.state.usable() {
+            return Err(StartError::NotCalibrated(self.calibration.state));
+        }
         let r = self.robot;
         let s = req.settings;
         let (controller, pose, gate) = match req.task {
@@ -316,8 +408,10 @@ impl<B: Backend> Executor<B> {
                         noise_seed: (req.noise_seed != 0).then_some(req.noise_seed),
                         gate: None,
                         gate_safety: Safety::new(robot_limits(&r)),
+                        thrust_begun: false,
                     });
                     self.holder.release();
+                    self.holder.forget_goal();
                     return Ok(());
                 }
                 let c = JumpController::new(cfg, policy).map_err(|_| StartError::Controller)?;
@@ -389,8 +483,10 @@ impl<B: Backend> Executor<B> {
             noise_seed,
             gate: Some(gate),
             gate_safety: Safety::new(robot_limits(&r)),
+            thrust_begun: false,
         });
         self.holder.release();
+        self.holder.forget_goal();
         Ok(())
     }
 
@@ -408,7 +504,7 @@ impl<B: Backend> Executor<B> {
     /// the joints drift under the springs): the daemon's last ticks, after the quick stop.
     /// The held pose is forgotten.
     pub fn still(&mut self) -> Result<(), B::Error> {
-        self.last = self.backend.read()?;
+        self.read()?;
         self.holder.release();
         self.backend.write(&Command::SAFE)?;
         self.backend.advance()
@@ -437,8 +533,16 @@ impl<B: Backend> Executor<B> {
         {
             self.pending = Some((snap, c.clone()));
         }
-        let s = self.backend.read()?;
-        self.last = s;
+        let s = {
+            let raw = self.backend.read()?;
+            self.last_raw = raw;
+            let mut s = raw;
+            if let Some(o) = &self.calibration.offsets {
+                o.apply(&mut s);
+            }
+            self.last = s;
+            s
+        };
         if let Some(gate) = job.gate.as_mut() {
             match gate.step(&s, self.holder.config(), &mut job.gate_safety, DT_S) {
                 GateStep::Pass => job.gate = None,
@@ -498,6 +602,33 @@ impl<B: Backend> Executor<B> {
                 )
             }
         };
+        // the tick a jump's thrust begins: the leg still at the start posture and height (the
+        // prepare phase holds it there after the gate; on the robot a prepare that timed out
+        // before the leg settled does not count as there), or nothing is played
+        if let Controller::Jump(c) = &job.controller
+            && c.phase() != JumpPhase::Prepare
+            && !job.thrust_begun
+        {
+            job.thrust_begun = true;
+            let cfg = self.holder.config();
+            let e = PoseCheck::error(&s, c.start_posture());
+            let z0 = req_start_height(c);
+            let off = e.hip.abs() > cfg.check.tolerance_rad
+                || e.knee.abs() > cfg.check.tolerance_rad
+                || (s.z_m - z0).abs() > cfg.height_tolerance_m
+                || (!B::SIMULATED && c.record().prepare_timed_out);
+            if off {
+                self.backend.write(&Command::SAFE)?;
+                self.backend.advance()?;
+                self.job = None;
+                return Ok(TickOutcome::Finished {
+                    outcome: Outcome::Rejected,
+                    faults: Faults::NONE,
+                    samples: 0,
+                    rejection: Some(Rejection::start_pose(e.hip, e.knee)),
+                });
+            }
+        }
         let i = job.tick;
         // a jump's own sensor noise starts after the tick that began its thrust: its prepare
         // phase (the same for every jump of these settings, and replayed from the cache) keeps
@@ -578,6 +709,23 @@ impl<B: Backend> Executor<B> {
         })
     }
 }
+
+/// The start height of a jump controller's configuration.
+fn req_start_height(c: &JumpController) -> f64 {
+    c.config().start_height_m
+}
+
+/// A reading before the first: NaN where a position would be.
+const NOT_READ: Sensors = Sensors {
+    x_m: f64::NAN,
+    z_m: f64::NAN,
+    dx_mps: 0.0,
+    dz_mps: 0.0,
+    joint_rad: Joints::new(f64::NAN, f64::NAN),
+    joint_vel_radps: Joints::new(0.0, 0.0),
+    motor_rad: Joints::new(f64::NAN, f64::NAN),
+    motor_vel_radps: Joints::new(0.0, 0.0),
+};
 
 /// The controllers' safety limits on this robot (the drives' velocity limit).
 fn robot_limits(r: &RobotParams) -> SafetyLimits {

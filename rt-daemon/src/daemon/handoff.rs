@@ -325,6 +325,8 @@ impl CommandFlags {
     pub const LOWER: u32 = 256;
     /// The operator's jog (its arguments in `Shared::jog`).
     pub const JOG: u32 = 512;
+    /// The operator's calibrate.
+    pub const CALIBRATE: u32 = 1024;
     /// The motions.
     pub const MOTIONS: u32 = Self::HOLD | Self::STAND | Self::LOWER | Self::JOG;
 

@@ -64,6 +64,20 @@ pub struct IoSettings {
     /// Requests sent longer ago than this when they arrive are rejected (`None`: any age);
     /// by the sender's and this host's `CLOCK_REALTIME`.
     pub max_request_age: Option<Duration>,
+    /// Where a calibration goes (`None`: not kept across restarts), with the reference pose
+    /// it is taken in, and when the one loaded at start was taken (0: none).
+    pub calibration: Option<CalibrationFile>,
+}
+
+/// The calibration file the I/O thread writes ([`super::calibration`]).
+#[derive(Debug, Clone)]
+pub struct CalibrationFile {
+    /// The file.
+    pub path: std::path::PathBuf,
+    /// The reference pose of `[calibration]`.
+    pub reference: controller_core::Joints,
+    /// When the calibration loaded at start was taken, ms since the Unix epoch (0: none).
+    pub loaded_unix_ms: u64,
 }
 
 /// After a wake-up that found no request or command, how long the I/O thread looks again at
@@ -162,6 +176,14 @@ fn take_command(
             return None;
         }
     }
+    if kind.moves() && !shared.calibration_usable() {
+        log(format_args!(
+            "{} refused: {}",
+            kind.name(),
+            shared.calibration().0.text()
+        ));
+        return None;
+    }
     if kind.moves() && matches!(shared.mode(), Mode::Running | Mode::Fault) {
         log(format_args!(
             "{} refused: the daemon is {} (stop first: a motion never interrupts a rollout)",
@@ -179,6 +201,7 @@ fn take_command(
         CommandKind::Disable => CommandFlags::DISABLE,
         CommandKind::Stand => CommandFlags::STAND,
         CommandKind::Lower => CommandFlags::LOWER,
+        CommandKind::Calibrate => CommandFlags::CALIBRATE,
         CommandKind::Jog => {
             let joint = c.jog_joint()?;
             log(format_args!(
@@ -192,7 +215,7 @@ fn take_command(
         }
     };
     shared.raise_command(flag, c.sent_ns);
-    if kind.moves() || kind == CommandKind::Disable {
+    if kind.moves() || matches!(kind, CommandKind::Disable | CommandKind::Calibrate) {
         log(format_args!("operator: {}", kind.name()));
     }
     Some(kind)
@@ -219,6 +242,7 @@ type StatusKey = (
     bool,
     [u32; 6],
     (shm_schema::MotionKind, bool),
+    (u32, u32, u32),
 );
 
 /// Why the I/O thread could not serve.
@@ -402,6 +426,12 @@ pub fn io_loop(
     let mut refusals = Refusals::default();
     let mut kept_state = kept(shared.latched());
     let mut last_published: Option<StatusKey> = None;
+    let mut calibration_seq = 0;
+    let mut calibrated_unix_ms = settings
+        .calibration
+        .as_ref()
+        .map_or(0, |f| f.loaded_unix_ms);
+    let mut last_calibration_state = shared.calibration().0;
 
     // declared after the ports: dropped before them, and it takes its buffer back from the
     // RT thread first
@@ -529,6 +559,15 @@ pub fn io_loop(
                     rejected += 1;
                     let why = Rejection::stale(age_ms);
                     log(format_args!("rejected request {}: {why}", r.request_id));
+                    publish_rejection(&mut outlets, keep, r.client_id, r.request_id, r.task, why);
+                }
+                Ok(valid) if !shared.calibration_usable() => {
+                    rejected += 1;
+                    let why = Rejection {
+                        reason: shm_schema::RejectReason::NotCalibrated,
+                        detail: shared.calibration().0 as u32,
+                    };
+                    log(format_args!("rejected request {}: {why}", valid.request_id));
                     publish_rejection(&mut outlets, keep, r.client_id, r.request_id, r.task, why);
                 }
                 Ok(valid)
@@ -703,6 +742,69 @@ pub fn io_loop(
             }
         }
 
+        // a calibration taken: to its file (rarely, with the drives disabled: written here,
+        // fsync and all); one dropped because the drives lost power: its file moved aside
+        let (cal_state, cal_refusal, cal_offsets) = shared.calibration();
+        let seq = shared.calibration_seq.load(Ordering::Acquire);
+        if seq != calibration_seq {
+            calibration_seq = seq;
+            let offsets = super::calibration::Offsets::from_words(cal_offsets);
+            if let Some(file) = &settings.calibration {
+                let record = super::calibration::CalibrationRecord::new(
+                    &settings.robot,
+                    file.reference,
+                    &offsets,
+                    shared.backend_identity().unwrap_or([0; 8]),
+                );
+                calibrated_unix_ms = record.taken_unix_ms;
+                match super::calibration::write(&file.path, &record) {
+                    Ok(()) => log(format_args!(
+                        "calibrated: offsets motor/joint hip {:+.4}/{:+.4} rad, knee {:+.4}/{:+.4} rad, kept in {}",
+                        cal_offsets[0],
+                        cal_offsets[1],
+                        cal_offsets[2],
+                        cal_offsets[3],
+                        file.path.display()
+                    )),
+                    Err(e) => log(format_args!(
+                        "calibrated, but {e}: the calibration will not survive a restart"
+                    )),
+                }
+            } else {
+                calibrated_unix_ms = unix_now_ns() / 1_000_000;
+                log(format_args!(
+                    "calibrated (no state directory: not kept across restarts)"
+                ));
+            }
+        }
+        if cal_state != last_calibration_state {
+            if cal_state == shm_schema::CalibrationState::Dropped {
+                calibrated_unix_ms = 0;
+                let moved = settings.calibration.as_ref().and_then(|f| {
+                    let mut stale = f.path.as_os_str().to_owned();
+                    stale.push(".stale");
+                    std::fs::rename(&f.path, &stale)
+                        .ok()
+                        .map(|()| std::path::PathBuf::from(stale))
+                });
+                log(format_args!(
+                    "calibration {}{}",
+                    cal_state.text(),
+                    moved.map_or(String::new(), |p| format!(
+                        " (its file moved to {})",
+                        p.display()
+                    ))
+                ));
+            } else if cal_state == shm_schema::CalibrationState::Calibrated
+                && last_calibration_state == shm_schema::CalibrationState::Checking
+            {
+                log(format_args!(
+                    "the stored calibration is trusted: the drives kept power since it was taken"
+                ));
+            }
+            last_calibration_state = cal_state;
+        }
+
         // a new subscriber (the operator command) gets the last status from the history now,
         // not with the next publish
         let _ = status.update_connections();
@@ -717,6 +819,7 @@ pub fn io_loop(
             shared.drives_enabled.load(Ordering::Acquire),
             shared.backend_fault_history(),
             (motion, arrived),
+            (cal_state as u32, cal_refusal, seq),
         );
         if last_status.elapsed() >= settings.status_period || last_published != Some(key) {
             last_status = Instant::now();
@@ -744,6 +847,18 @@ pub fn io_loop(
                 joint_rad,
                 base_m,
                 motion_target_rad,
+                calibration: cal_state as u32,
+                calibration_refusal: cal_refusal,
+                calibration_seq: seq,
+                reserved: 0,
+                calibrated_unix_ms: if cal_state.usable()
+                    || cal_state == shm_schema::CalibrationState::Checking
+                {
+                    calibrated_unix_ms
+                } else {
+                    0
+                },
+                calibration_offsets_rad: cal_offsets,
                 stats: shared.stats.summary(),
                 commands: shared.stats.command_summary(),
             };

@@ -8,6 +8,7 @@
 //! thread owns the ports, validates everything it receives and publishes what the RT thread
 //! hands over.
 
+pub mod calibration;
 pub mod can_config;
 pub mod config;
 pub mod executor;
@@ -214,6 +215,60 @@ fn open_state(
     Ok((latched, Some(Arc::new(writer))))
 }
 
+/// The calibration stored in the state directory (its offsets, and the file the I/O thread
+/// writes new ones to). A damaged or foreign file is kept beside as `….bad` and the daemon
+/// starts in fault, like a bad state file (unless it is in fault already).
+fn open_calibration(
+    config: &DaemonConfig,
+    shared: &Shared,
+) -> (Option<calibration::Offsets>, Option<io::CalibrationFile>) {
+    let Some(dir) = &config.state.dir else {
+        return (None, None);
+    };
+    let path = calibration::path_in(dir, &config.robot);
+    let mut file = io::CalibrationFile {
+        path: path.clone(),
+        reference: config.calibration.reference(),
+        loaded_unix_ms: 0,
+    };
+    match calibration::load(&path, &config.robot) {
+        Ok(None) => {
+            eprintln!(
+                "rt-daemon: no calibration at {} (the robot refuses rollouts and motions until `rt-daemon ctl calibrate`)",
+                path.display()
+            );
+            (None, Some(file))
+        }
+        Ok(Some(r)) => {
+            eprintln!(
+                "rt-daemon: calibration of {} loaded from {} (trusted once the drives show they kept power since)",
+                r.taken_utc,
+                path.display()
+            );
+            file.loaded_unix_ms = r.taken_unix_ms;
+            (Some(r.offsets()), Some(file))
+        }
+        Err(e) => {
+            let reason = match e {
+                calibration::CalibrationFileError::Foreign { .. } => {
+                    shm_schema::ModeReason::CalibrationFileForeign
+                }
+                _ => shm_schema::ModeReason::CalibrationFileDamaged,
+            };
+            let kept = match e {
+                calibration::CalibrationFileError::Damaged { .. }
+                | calibration::CalibrationFileError::Foreign { .. } => state_file::keep_bad(&path)
+                    .map(|p| format!("; kept as {}", p.display()))
+                    .unwrap_or_default(),
+                _ => String::new(),
+            };
+            eprintln!("rt-daemon: {e}{kept}; starting in fault until `rt-daemon ctl reset`");
+            shared.fault_at_start(reason);
+            (None, Some(file))
+        }
+    }
+}
+
 /// Runs the daemon on `backend` (see [`run_sim`]).
 pub fn run<B: Backend + Send + 'static>(
     backend: B,
@@ -245,6 +300,8 @@ pub fn run<B: Backend + Send + 'static>(
     let max_ticks = (config.rollout.max_duration_s * 1e3).round() as usize;
     let robot = config.robot_params();
     let motion = config.motion_config();
+    let calibrating = config.calibration;
+    let (stored, calibration_file) = open_calibration(&config, &shared);
     let rt_cfg = config.rt;
     let rt_shared = Arc::clone(&shared);
     let rt = std::thread::Builder::new()
@@ -261,7 +318,9 @@ pub fn run<B: Backend + Send + 'static>(
             rt_shared
                 .realtime_priority
                 .store(setup.fifo, Ordering::Relaxed);
-            let mut exec = Executor::new(backend, robot, max_ticks).with_motion(motion);
+            let mut exec = Executor::new(backend, robot, max_ticks)
+                .with_motion(motion)
+                .with_calibration(stored, calibrating);
             rt::rt_loop(&mut exec, &rt_shared, clock, LoopLimits::default());
         })
         .map_err(|e| DaemonError::Thread("RT", e))?;
@@ -269,6 +328,7 @@ pub fn run<B: Backend + Send + 'static>(
 
     let io_shared = Arc::clone(&shared);
     let settings = io::IoSettings {
+        calibration: calibration_file,
         robot: config.robot.clone(),
         status_period: std::time::Duration::from_millis(config.status.period_ms),
         busy_poll: match clock {

@@ -120,10 +120,15 @@ impl Holder {
         self.safety.clear();
     }
 
-    /// The drives no longer follow (or a rollout takes the leg): the held pose is forgotten and
-    /// taken again when they follow, and the operator's goal with it.
+    /// The drives do not follow (yet), or a rollout takes the leg: the held pose is forgotten
+    /// and taken again when they follow. The operator's goal stays (a stand sent while the
+    /// drives walk to operation enabled goes once they are there).
     pub fn release(&mut self) {
         self.motion = None;
+    }
+
+    /// The operator's goal is dropped (a stop, a disable, an e-stop, a rollout).
+    pub fn forget_goal(&mut self) {
         self.goal = None;
     }
 
@@ -136,7 +141,12 @@ impl Holder {
     /// there and still within the pose check; a hold always), and its target.
     pub fn status(&self) -> (MotionKind, bool, Joints) {
         match &self.motion {
-            Some((m, MotionKind::Hold)) => (MotionKind::Hold, true, m.target()),
+            // held once taken at rest and there
+            Some((m, MotionKind::Hold)) => (
+                MotionKind::Hold,
+                m.taken_at_rest() && self.there,
+                m.target(),
+            ),
             Some((m, kind)) => (*kind, m.arrived() && self.there, m.target()),
             None => (MotionKind::None, false, Joints::new(f64::NAN, f64::NAN)),
         }
@@ -150,7 +160,16 @@ impl Holder {
             self.motion = None;
             return Command::SAFE;
         }
-        if self.motion.is_none() {
+        // a hold taken from a moving leg (a stop in flight, a landing) brakes it without its
+        // load; taken again once it is at rest, with the load its springs then carry
+        let at_rest = |s: &Sensors, rest: f64| {
+            s.joint_vel_radps.hip.abs() <= rest && s.joint_vel_radps.knee.abs() <= rest
+        };
+        let retake = matches!(
+            &self.motion,
+            Some((m, MotionKind::Hold)) if !m.taken_at_rest() && at_rest(s, self.config.limits.rest_radps)
+        );
+        if self.motion.is_none() || retake {
             self.motion = PoseMotion::hold(s, self.config.limits).map(|m| (m, MotionKind::Hold));
         }
         let Some((motion, kind)) = self.motion.as_mut() else {

@@ -149,7 +149,7 @@ impl MotionSection {
     pub fn motion_config(&self, robot: &RobotParams) -> MotionConfig {
         let gains = |spring_nm_per_rad| SeaGains {
             spring_nm_per_rad,
-            ..SeaGains::default()
+            ..SeaGains::slow_motion()
         };
         let defaults = MotionConfig::default();
         MotionConfig {
@@ -159,6 +159,9 @@ impl MotionSection {
                 max_lead_rad: defaults.limits.max_lead_rad,
                 ki_nm_per_rad_s: defaults.limits.ki_nm_per_rad_s,
                 max_torque_nm: self.max_torque_nm,
+                max_motor_radps: defaults.limits.max_motor_radps,
+                rest_radps: defaults.limits.rest_radps,
+                max_hold_load_nm: defaults.limits.max_hold_load_nm,
                 hip: gains(robot.spring_nm_per_rad.hip),
                 knee: gains(robot.spring_nm_per_rad.knee),
             },
@@ -240,6 +243,8 @@ mod tests {
         let c = MotionSection::default().motion_config(&robot);
         let q = robot.geometry.inverse(0.4, 0.0).expect("reachable");
         assert_eq!(c.stand_rad, q);
-        assert_eq!(c.limits.hip.spring_nm_per_rad, 70.0);
+        // what the daemon runs is what the tests run: the defaults, slow-motion gains included
+        assert_eq!(c, MotionConfig::default());
+        assert_eq!(c.limits.hip, SeaGains::slow_motion());
     }
 }

@@ -11,6 +11,7 @@
 //! overrun, the periods it missed are skipped (and counted apart), so the loop never drifts
 //! and never tries to catch up with a burst of cycles.
 
+use super::calibration::{Calibration, Refusal};
 use super::executor::{Executor, TickOutcome};
 use super::handoff::{CommandFlags, Mailbox, TraceGuard, TraceSlot};
 use super::motion::Goal;
@@ -21,7 +22,8 @@ use crate::alloc_count;
 use crate::backend::{Backend, DriveRequest};
 use controller_core::safety::Faults;
 use shm_schema::{
-    JogJoint, Mode, ModeReason, MotionKind, Outcome, Rejection, SCHEMA_VERSION, TraceHeader,
+    CalibrationState, JogJoint, Mode, ModeReason, MotionKind, Outcome, RejectReason, Rejection,
+    SCHEMA_VERSION, TraceHeader,
 };
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::sync::{Arc, OnceLock};
@@ -138,15 +140,24 @@ pub struct Shared {
     pub steady_minor_faults: AtomicU64,
     /// The RT thread has left its loop (the robot is in its safe state).
     pub rt_done: AtomicBool,
-    /// The last jog's arguments: [`JogJoint`] code, velocity (rad/s) and duration (s) as
-    /// `f64` bits; written by [`Shared::raise_jog`] before its flag.
-    jog: [AtomicU64; 3],
+    /// The last jog's arguments in one word (never read torn): velocity as `f32` bits in bits
+    /// 0–31, duration in ms in bits 32–55 (at most 4.6 h; bounded far lower), [`JogJoint`] code
+    /// in bits 56–63; written by [`Shared::raise_jog`] before its flag.
+    jog: AtomicU64,
     /// The leg's motion outside a rollout: [`MotionKind`] code in bits 0–7, bit 8 set when it
     /// arrived; written by the RT thread every cycle ([`Shared::publish_motion`]).
     motion: AtomicU32,
     /// Joint angles (hip, knee, rad), base (x, z, m), the motion's target (hip, knee, rad), as
     /// `f64` bits; with `motion`.
     pose: [AtomicU64; 6],
+    /// [`CalibrationState`] code in bits 0–7, the last calibrate's refusal in bits 8–15;
+    /// written by the RT thread every cycle.
+    calibration: AtomicU32,
+    /// Calibrations taken since start (the I/O thread writes the file when it changes).
+    pub calibration_seq: AtomicU32,
+    /// The offsets in use as `f64` bits (hip motor, hip joint, knee motor, knee joint),
+    /// stored before `calibration_seq` moves on.
+    calibration_offsets: [AtomicU64; 4],
 }
 
 impl Shared {
@@ -179,31 +190,79 @@ impl Shared {
             io_thread: OnceLock::new(),
             steady_minor_faults: AtomicU64::new(0),
             rt_done: AtomicBool::new(false),
-            jog: Default::default(),
+            jog: AtomicU64::new(0),
             motion: AtomicU32::new(0),
             pose: std::array::from_fn(|_| AtomicU64::new(f64::NAN.to_bits())),
+            calibration: AtomicU32::new(CalibrationState::None as u32),
+            calibration_seq: AtomicU32::new(0),
+            calibration_offsets: Default::default(),
+        }
+    }
+
+    /// RT side, once a cycle: the calibration in use (its state, the offsets).
+    pub fn publish_calibration(&self, c: &Calibration) {
+        let words = c.offsets.map_or([0.0; 4], |o| o.words());
+        for (w, v) in self.calibration_offsets.iter().zip(words) {
+            w.store(v.to_bits(), Ordering::Relaxed);
+        }
+        let refusal = self.calibration.load(Ordering::Acquire) & 0xFF00;
+        self.calibration
+            .store(c.state as u32 | refusal, Ordering::Release);
+    }
+
+    /// The calibration's state, the last calibrate's refusal (0: none) and the offsets in use.
+    pub fn calibration(&self) -> (CalibrationState, u32, [f64; 4]) {
+        let c = self.calibration.load(Ordering::Acquire);
+        let words = self
+            .calibration_offsets
+            .each_ref()
+            .map(|w| f64::from_bits(w.load(Ordering::Relaxed)));
+        (
+            CalibrationState::from_code(c & 0xFF).unwrap_or(CalibrationState::None),
+            (c >> 8) & 0xFF,
+            words,
+        )
+    }
+
+    /// Whether rollouts and motions may run (calibrated, or a simulation).
+    pub fn calibration_usable(&self) -> bool {
+        self.calibration().0.usable()
+    }
+
+    /// RT side: the calibrate command's result (the offsets already published).
+    fn calibrated(&self, result: Result<(), Refusal>) {
+        let state = self.calibration.load(Ordering::Acquire) & 0xFF;
+        match result {
+            Ok(()) => {
+                self.calibration.store(state, Ordering::Release);
+                self.calibration_seq.fetch_add(1, Ordering::AcqRel);
+            }
+            Err(r) => self
+                .calibration
+                .store(state | (r as u32) << 8, Ordering::Release),
         }
     }
 
     /// I/O side: raises the operator's jog of `joint` at `velocity_radps` for `duration_s`
     /// (validated: finite, the duration not negative; the RT thread bounds them).
     pub fn raise_jog(&self, joint: JogJoint, velocity_radps: f64, duration_s: f64, sent_ns: u64) {
-        self.jog[0].store(joint as u64, Ordering::Release);
-        self.jog[1].store(velocity_radps.to_bits(), Ordering::Release);
-        self.jog[2].store(duration_s.to_bits(), Ordering::Release);
+        let ms = (duration_s * 1e3).clamp(0.0, f64::from(0xFF_FFFF)) as u64;
+        let word = u64::from((velocity_radps as f32).to_bits()) | ms << 32 | (joint as u64) << 56;
+        self.jog.store(word, Ordering::Release);
         self.raise_command(CommandFlags::JOG, sent_ns);
     }
 
     /// RT side: the last jog's arguments as a goal (`None` if none was raised).
     fn jog_goal(&self) -> Option<Goal> {
-        let joint = match JogJoint::from_code(self.jog[0].load(Ordering::Acquire) as u32)? {
+        let word = self.jog.load(Ordering::Acquire);
+        let joint = match JogJoint::from_code((word >> 56) as u32)? {
             JogJoint::Hip => controller_core::motion::Joint::Hip,
             JogJoint::Knee => controller_core::motion::Joint::Knee,
         };
         Some(Goal::Jog {
             joint,
-            velocity_radps: f64::from_bits(self.jog[1].load(Ordering::Acquire)),
-            duration_s: f64::from_bits(self.jog[2].load(Ordering::Acquire)),
+            velocity_radps: f64::from(f32::from_bits(word as u32)),
+            duration_s: ((word >> 32) & 0xFF_FFFF) as f64 * 1e-3,
         })
     }
 
@@ -270,6 +329,14 @@ impl Shared {
         self.set_backend_fault(latched.backend_fault, latched.backend_fault_detail);
         self.set_backend_fault_history(latched.backend_fault_history);
         self.enter(latched.mode, latched.reason);
+    }
+
+    /// Before the threads start: into fault for `reason` (a bad calibration file), unless
+    /// already in fault for another.
+    pub fn fault_at_start(&self, reason: ModeReason) {
+        if self.mode() != Mode::Fault {
+            self.enter(Mode::Fault, reason);
+        }
     }
 
     /// What is latched now, to keep across a restart.
@@ -502,6 +569,9 @@ pub fn rt_loop<B: Backend>(
             }
         }
         let t0 = rtsys::now_ns();
+        // a stored calibration trusted or dropped as the backend learns about its counters
+        exec.follow_counters();
+        shared.publish_calibration(exec.calibration());
         handle_commands(exec, shared, &mut active, t0);
         // what the drives should do in this mode, sent before this tick's bus traffic (so an
         // e-stop's quick stop goes out in the cycle it arrived in)
@@ -543,6 +613,14 @@ pub fn rt_loop<B: Backend>(
                     shared.set_mode(Mode::Running);
                     active = Some(guard);
                 }
+                Err(super::executor::StartError::NotCalibrated(state)) => finish_rejected(
+                    shared,
+                    guard,
+                    Rejection {
+                        reason: RejectReason::NotCalibrated,
+                        detail: state as u32,
+                    },
+                ),
                 Err(_) => finish(shared, guard, Outcome::Aborted, daemon_faults::START, 0),
             }
         }
@@ -556,8 +634,11 @@ pub fn rt_loop<B: Backend>(
                     ..
                 }) => {
                     // the start-pose gate: nothing was played, the leg is held from the next
-                    // cycle on
+                    // cycle on; on the robot it stays held until the operator has looked
                     let guard = active.take().expect("a rollout is active");
+                    if !B::SIMULATED && shared.mode() == Mode::Running {
+                        shared.enter(Mode::Stopped, ModeReason::StartPoseNotReached);
+                    }
                     finish_rejected(shared, guard, rejection);
                 }
                 Ok(TickOutcome::Finished {
@@ -722,14 +803,19 @@ pub fn drive_request(mode: Mode, reason: ModeReason, faults: u32) -> DriveReques
 fn holds(reason: ModeReason) -> bool {
     matches!(
         reason,
-        ModeReason::StopCommand | ModeReason::Holding | ModeReason::Moving
+        ModeReason::StopCommand
+            | ModeReason::Holding
+            | ModeReason::Moving
+            | ModeReason::StartPoseNotReached
     )
 }
 
 /// The operator's commands, in the RT thread (the I/O thread only raises flags), as the
 /// architecture's safety state machine:
-/// - stop: abort the rollout, `Stopped` holding the pose the leg has then (the joint position
-///   loop, drives enabled); a fault stays a fault, drives that are not enabled stay so;
+/// - stop: abort the rollout, `Stopped` holding the pose the leg comes to rest in (the joint
+///   position loop, drives enabled; from idle with the drives still walking up, they finish
+///   and hold); a fault stays a fault; stopped with the drives not asked to hold (disabled,
+///   awaiting enable), they stay so;
 /// - disable (operator): abort, `Stopped` disabled (the CAN master ramps the motors to zero
 ///   and disables operation: the leg is not held);
 /// - hold, stand, lower, jog (operator): from idle or stopped with nothing latched, `Stopped`
@@ -768,6 +854,24 @@ fn handle_commands<B: Backend>(
     if stopping && let Some(guard) = active.take() {
         let n = exec.abort().unwrap_or(0);
         finish(shared, guard, Outcome::Aborted, 0, n);
+    }
+    // a motion the operator asked for and the drives have not taken yet does not outlive a
+    // disable, an e-stop or a fault
+    if flags & (CommandFlags::DISABLE | CommandFlags::ESTOP | CommandFlags::STATE_FILE) != 0 {
+        exec.forget_goal();
+    }
+    // the operator's calibrate, with the leg unloaded: the drives not asked to hold it
+    if flags & CommandFlags::CALIBRATE != 0 {
+        let (mode, reason) = (shared.mode(), shared.reason());
+        let faults = shared.faults.load(Ordering::Acquire);
+        let result = if mode == Mode::Fault || faults != 0 {
+            Err(Refusal::Faulted)
+        } else {
+            let drives_hold = drive_request(mode, reason, faults) == DriveRequest::Enable;
+            exec.calibrate(drives_hold).map(|_| ())
+        };
+        shared.publish_calibration(exec.calibration());
+        shared.calibrated(result);
     }
     // what the held leg does now: a stop holds where the leg is, an accepted motion goes
     let (mode, reason) = (shared.mode(), shared.reason());
@@ -847,6 +951,7 @@ pub fn apply_commands(flags: u32, shared: &Shared) {
         && flags & others == 0
         && matches!(shared.mode(), Mode::Idle | Mode::Stopped)
         && shared.faults.load(Ordering::Acquire) == 0
+        && shared.calibration_usable()
     {
         let reason = if flags & CommandFlags::HOLD != 0 {
             ModeReason::Holding
@@ -858,7 +963,13 @@ pub fn apply_commands(flags: u32, shared: &Shared) {
     // a reset in the same batch as a stop still resets (the stop's latch is not a fault); one
     // with an e-stop or a state-file fault does not clear them
     let reset = flags & CommandFlags::RESET != 0 && flags & CommandFlags::ESTOP == 0 && !fault_now;
+    // nothing to reset on a leg held with nothing latched: it stays held (a reset there would
+    // let it drop)
+    let held_clean = shared.mode() == Mode::Stopped
+        && holds(shared.reason())
+        && shared.faults.load(Ordering::Acquire) == 0;
     if reset
+        && !held_clean
         && (matches!(shared.mode(), Mode::Fault | Mode::Stopped)
             || shared.faults.load(Ordering::Acquire) != 0)
     {
@@ -1177,6 +1288,7 @@ mod tests {
             (Mode::Stopped, ModeReason::StopCommand, 0, Enable),
             (Mode::Stopped, ModeReason::Holding, 0, Enable),
             (Mode::Stopped, ModeReason::Moving, 0, Enable),
+            (Mode::Stopped, ModeReason::StartPoseNotReached, 0, Enable),
             (Mode::Stopped, ModeReason::Disabled, 0, Disable),
             (Mode::Stopped, ModeReason::AwaitingEnable, 0, Disable),
             (Mode::Stopped, ModeReason::FirstStart, 0, Disable),

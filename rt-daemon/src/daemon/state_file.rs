@@ -282,7 +282,8 @@ pub fn startup(found: &Result<Option<StateRecord>, StateFileError>, hold_idle: b
                 ModeReason::None
                 | ModeReason::StopCommand
                 | ModeReason::Holding
-                | ModeReason::Moving => ModeReason::AwaitingEnable,
+                | ModeReason::Moving
+                | ModeReason::StartPoseNotReached => ModeReason::AwaitingEnable,
                 r => r,
             },
             ..Latched::IDLE
@@ -312,22 +313,29 @@ pub fn write_atomic(path: &Path, record: &StateRecord) -> Result<(), StateFileEr
         path: path.into(),
         source,
     };
-    let dir = path.parent().unwrap_or(Path::new("."));
     let text = toml::to_string(record).map_err(|e| err(std::io::Error::other(e)))?;
+    write_text_atomic(
+        path,
+        "# rt-daemon's latched state (faults, e-stop, clean shutdown); written by the daemon, do not edit\n",
+        &text,
+    )
+    .map_err(err)
+}
+
+/// Writes `header` then `text` to `path` atomically: a new temporary file beside it (created
+/// exclusively, mode 0600), fsync, rename over `path`, fsync of the directory. The daemon's
+/// state and calibration files.
+pub fn write_text_atomic(path: &Path, header: &str, text: &str) -> std::io::Result<()> {
+    let dir = path.parent().unwrap_or(Path::new("."));
     let mut tmp = tempfile::Builder::new()
-        .prefix(".state-")
+        .prefix(".rt-daemon-")
         .suffix(".tmp")
-        .tempfile_in(dir)
-        .map_err(err)?;
-    tmp.write_all(b"# rt-daemon's latched state (faults, e-stop, clean shutdown); written by the daemon, do not edit\n")
-        .and_then(|()| tmp.write_all(text.as_bytes()))
-        .and_then(|()| tmp.as_file().sync_all())
-        .map_err(err)?;
-    tmp.persist(path).map_err(|e| err(e.error))?;
-    std::fs::File::open(dir)
-        .and_then(|d| d.sync_all())
-        .map_err(err)?;
-    Ok(())
+        .tempfile_in(dir)?;
+    tmp.write_all(header.as_bytes())?;
+    tmp.write_all(text.as_bytes())?;
+    tmp.as_file().sync_all()?;
+    tmp.persist(path).map_err(|e| e.error)?;
+    std::fs::File::open(dir).and_then(|d| d.sync_all())
 }
 
 /// Moves a file that could not be used aside (`….bad`) so that it can be inspected; the
