@@ -137,14 +137,17 @@ fn a_drive_that_boots_again_while_the_bus_runs_is_not_kept_from_then_on() {
         Message::decode(&bootup),
         Ok(Message::Heartbeat(_))
     ));
+    assert_eq!(rig.master.reboots(), 0);
     rig.master.receive(&bootup);
     assert_eq!(rig.master.counters_kept(), Some(false));
+    assert_eq!(rig.master.reboots(), 1);
     assert!(rig.master.fault().is_some(), "a reboot is a fault");
     // the operator's reset listens again: the rebooted drive's heartbeat is off (its power-on
     // value), so the counters still count as not kept
     rig.drives[0] = epos2(HIP);
     rig.master.reset_fault();
     assert_eq!(rig.boot(&bus), Some(false));
+    assert_eq!(rig.master.reboots(), 1, "kept across the reset");
 }
 
 #[test]

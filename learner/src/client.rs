@@ -306,8 +306,9 @@ impl DaemonClient {
         }
     }
 
-    /// Sends a stop or an e-stop (a client's only commands: reset and enable come from the
-    /// operator command on the robot PC, and the daemon ignores them from a client).
+    /// Sends a stop or an e-stop (a client's only commands: reset, enable, the motions,
+    /// disable and calibrate come from the operator command on the robot PC, and the daemon
+    /// ignores them from a client). A stop leaves the leg held, drives enabled.
     pub fn command(&self, kind: CommandKind) -> Result<(), ClientError> {
         self.commands
             .send_copy(Command::new(kind, monotonic_ns()))

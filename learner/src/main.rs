@@ -498,7 +498,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 
 /// The names of the fault bits of a trace header (controller-core's and the daemon's own).
 fn fault_names(bits: u32) -> String {
-    const NAMES: [(u32, &str); 7] = [
+    const NAMES: [(u32, &str); 10] = [
         (1 << 0, "non-finite sensor value"),
         (1 << 1, "hip over-torque"),
         (1 << 2, "knee over-torque"),
@@ -506,6 +506,9 @@ fn fault_names(bits: u32) -> String {
         (1 << 16, "backend failure"),
         (1 << 17, "emergency stop"),
         (1 << 18, "rollout could not start"),
+        (1 << 19, "state file unwritable"),
+        (1 << 20, "hip out of range"),
+        (1 << 21, "knee out of range"),
     ];
     let names: Vec<&str> = NAMES
         .iter()

@@ -31,7 +31,9 @@ pub enum DriveRequest {
     /// Motors enabled, following the commands (the default).
     #[default]
     Enable,
-    /// Stop: ramp to zero velocity, then disable the motors (power stage on, no torque).
+    /// The operator's disable, a start or a reset awaiting enable: ramp to zero velocity, then
+    /// disable the motors (power stage on, no torque: the leg is not held). A stop is not
+    /// this: it holds the leg, drives enabled.
     Disable,
     /// E-stop: quick stop at once, zero velocity, held.
     QuickStop,
@@ -119,6 +121,12 @@ pub trait Backend {
     /// the simulator, whose angles are absolute.
     fn counters_kept(&self) -> Option<bool> {
         Some(true)
+    }
+    /// How many times a drive was seen restarting its position counters while the backend ran
+    /// (CAN: drives booting again); a calibration taken before is no longer good. 0 for the
+    /// simulator.
+    fn counter_restarts(&self) -> u32 {
+        0
     }
 }
 

@@ -408,6 +408,9 @@ pub struct Status {
     /// The offsets in use (hip motor, hip joint, knee motor, knee joint), rad, added to the
     /// drives' readings (zeros without a calibration).
     pub calibration_offsets_rad: [f64; 4],
+    /// The joint angle that latched the last joint-range fault (the fault bits say which
+    /// joint), rad; NaN when there was none since start.
+    pub range_fault_rad: f64,
     /// Loop statistics.
     pub stats: LoopStats,
     /// Commands and their latency to the RT thread.
@@ -440,12 +443,12 @@ impl Status {
 
 const _: () = assert!(core::mem::size_of::<LoopStats>() == 72);
 const _: () = assert!(core::mem::size_of::<CommandStats>() == 40);
-const _: () = assert!(core::mem::size_of::<Status>() == 232 + 72 + 40);
+const _: () = assert!(core::mem::size_of::<Status>() == 240 + 72 + 40);
 // no padding before the statistics: the detail words fill the 8-byte row after
 // drives_enabled, the six history words three rows more, the two motion words one
 const _: () = assert!(core::mem::offset_of!(Status, backend_fault_history) == 96);
 const _: () = assert!(core::mem::offset_of!(Status, joint_rad) == 128);
-const _: () = assert!(core::mem::offset_of!(Status, stats) == 232);
+const _: () = assert!(core::mem::offset_of!(Status, stats) == 240);
 
 #[cfg(test)]
 mod tests {
@@ -505,6 +508,7 @@ mod tests {
             reserved: 0,
             calibrated_unix_ms: 0,
             calibration_offsets_rad: [0.0; 4],
+            range_fault_rad: f64::NAN,
             stats: LoopStats::default(),
             commands: CommandStats::default(),
         };

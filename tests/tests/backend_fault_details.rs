@@ -174,6 +174,7 @@ fn ctl_json(shared: &Shared) -> serde_json::Value {
         reserved: 0,
         calibrated_unix_ms: 0,
         calibration_offsets_rad: [0.0; 4],
+        range_fault_rad: f64::NAN,
         stats: LoopStats::default(),
         commands: CommandStats::default(),
     };

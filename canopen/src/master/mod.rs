@@ -19,7 +19,8 @@
 //! a drive whose master is gone (the daemon killed, the cable cut) stops by itself after its
 //! consumer time: the drive, not the PC, is the last line of defence.
 //!
-//! Stop and e-stop ([`Master::request_drives`]): `Disable` ramps the target velocities to zero
+//! Disable and e-stop ([`Master::request_drives`]; the daemon's stop keeps `Enable` and holds
+//! the leg): `Disable` ramps the target velocities to zero
 //! over [`MasterConfig::stop_ramp_cycles`] and then disables operation (controlword 0x07);
 //! `QuickStop` sends the quick stop (0x02) and zero velocity in the very cycle it is requested;
 //! `Enable` walks the drives back to operation enabled. The master decides the next step of a
@@ -367,6 +368,9 @@ pub struct Master {
     kept: Option<bool>,
     /// The cycle the listen began (0, or the operator's reset).
     listen_from: u64,
+    /// Drives seen booting again while the bus ran, since the master was made (kept across
+    /// the operator's resets).
+    reboots: u32,
 }
 
 impl Master {
@@ -413,7 +417,14 @@ impl Master {
             booted_unasked: false,
             kept: None,
             listen_from: 0,
+            reboots: 0,
         }
+    }
+
+    /// Drives seen booting again while the bus ran (a power cycle, a reset node), since the
+    /// master was made: each restarted its encoder counters from 0.
+    pub fn reboots(&self) -> u32 {
+        self.reboots
     }
 
     /// Whether both drives kept power (and so their incremental encoder counters) since a
@@ -536,10 +547,12 @@ impl Master {
         let now = self.now;
         let request = self.request;
         let heartbeat_next = self.heartbeat_next;
+        let reboots = self.reboots;
         *self = Master::new(self.config);
         self.counters = counters;
         self.now = now;
         self.listen_from = now;
+        self.reboots = reboots;
         self.request = request;
         self.heartbeat_next = heartbeat_next;
         for n in &mut self.nodes {
@@ -551,6 +564,7 @@ impl Master {
         if matches!(f, MasterFault::NodeRebooted(_)) {
             // its counters start from 0 again
             self.kept = Some(false);
+            self.reboots = self.reboots.saturating_add(1);
         }
         if self.fault.is_none() {
             self.fault = Some(f);

@@ -4,8 +4,8 @@
 //! the master's cycle (RPDOs, SYNC, boot traffic), which the drives answer before the next
 //! tick. A fault of the bus or a node is reported once, by the `read` of the tick it was found
 //! in, which sends the master's safe state (zero velocity, quick stop, SYNC) before it returns;
-//! the safe state stays until [`Backend::reset`]. [`Backend::request_drives`] passes stop,
-//! e-stop and enable to the master, which carries them out in the next cycle; `prepare` refuses
+//! the safe state stays until [`Backend::reset`]. [`Backend::request_drives`] passes enable,
+//! disable and e-stop to the master, which carries them out in the next cycle; `prepare` refuses
 //! a rollout unless every drive is in operation enabled with Enable requested. Received frames the adapter cannot use (error
 //! frames short of bus-off, remote or 29-bit frames of other devices) are counted, not faults.
 
@@ -26,7 +26,7 @@ pub enum CanBackendError {
     #[error("CAN: the drives are not in operation enabled yet (booting)")]
     NotOperational,
     /// A rollout was asked for while the drives are held short of operation enabled by a
-    /// stop or e-stop request.
+    /// disable or e-stop request.
     #[error("CAN: the drives are held disabled ({0:?} requested)")]
     Held(DriveRequest),
 }
@@ -239,6 +239,10 @@ impl<B: CanBus> Backend for CanBackend<B> {
 
     fn counters_kept(&self) -> Option<bool> {
         self.master.counters_kept()
+    }
+
+    fn counter_restarts(&self) -> u32 {
+        self.master.reboots()
     }
 
     fn frames_lost(&self) -> u32 {

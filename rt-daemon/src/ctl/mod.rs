@@ -514,7 +514,15 @@ pub fn command(
         Format::Json => println!("{}", r.json()),
         Format::Text => print!("{}", r.text()),
     }
-    if done && kind.moves() && s.motion_arrived == 0 {
+    // arrived: the daemon said so (the mode's reason went from moving to holding); the leg may
+    // have moved within its hold since
+    if done
+        && matches!(
+            kind,
+            CommandKind::Stand | CommandKind::Lower | CommandKind::Jog
+        )
+        && s.mode_reason() != ModeReason::Holding
+    {
         eprintln!(
             "rt-daemon ctl: {} not done: {}",
             kind.name(),

@@ -316,6 +316,8 @@ pub struct Report {
     pub calibrated_utc: Option<String>,
     /// Its offsets: hip motor, hip joint, knee motor, knee joint, rad.
     pub calibration_offsets_rad: [f64; 4],
+    /// The angle that latched the last joint-range fault, rad (none without one).
+    pub range_fault_rad: Option<f64>,
     /// RT cycles run.
     pub cycles: u64,
     /// Cycles that woke a period or more late.
@@ -420,6 +422,7 @@ impl Report {
             calibrated_utc: (s.calibrated_unix_ms != 0)
                 .then(|| crate::daemon::calibration::utc_text(s.calibrated_unix_ms)),
             calibration_offsets_rad: s.calibration_offsets_rad,
+            range_fault_rad: s.range_fault_rad.is_finite().then_some(s.range_fault_rad),
             cycles: s.stats.cycles,
             overruns: s.stats.overruns,
             missed_periods: s.stats.missed_periods,
@@ -488,7 +491,13 @@ impl Report {
         let faults = if self.faults.is_empty() {
             "none".to_string()
         } else {
-            self.faults.join(", ")
+            let mut f = self.faults.join(", ");
+            if let Some(q) = self.range_fault_rad
+                && self.faults.iter().any(|n| n.ends_with("out of range"))
+            {
+                f.push_str(&format!(" (at {q:+.3} rad)"));
+            }
+            f
         };
         let backend = match &self.backend_fault {
             None => "no fault".to_string(),
@@ -635,6 +644,7 @@ mod tests {
             reserved: 0,
             calibrated_unix_ms: 1_797_942_962_543,
             calibration_offsets_rad: [0.1, -0.2, 0.3, -0.4],
+            range_fault_rad: f64::NAN,
             stats: LoopStats::default(),
             commands: CommandStats::default(),
         }

@@ -349,6 +349,9 @@ pub struct Calibration {
     pub state: CalibrationState,
     /// The offsets in use (applied in `Checking` too, where the robot refuses to move).
     pub offsets: Option<Offsets>,
+    /// The backend's count of counter restarts when the offsets were taken or trusted: a
+    /// later restart drops them.
+    pub restarts_at: u32,
 }
 
 impl Calibration {
@@ -358,27 +361,47 @@ impl Calibration {
             (Some(o), _) => Self {
                 state: CalibrationState::Checking,
                 offsets: Some(o),
+                restarts_at: 0,
             },
             (None, true) => Self {
                 state: CalibrationState::NotNeeded,
                 offsets: None,
+                restarts_at: 0,
             },
             (None, false) => Self {
                 state: CalibrationState::None,
                 offsets: None,
+                restarts_at: 0,
             },
         }
     }
 
-    /// Follows the backend's verdict on the encoder counters (`None`: not known yet).
-    pub fn follow_counters(&mut self, kept: Option<bool>) {
-        match (self.state, kept) {
-            (CalibrationState::Checking, Some(true)) => self.state = CalibrationState::Calibrated,
-            (CalibrationState::Checking | CalibrationState::Calibrated, Some(false)) => {
-                self.state = CalibrationState::Dropped;
-                self.offsets = None;
+    /// Offsets taken now, with the backend's count of counter restarts.
+    pub fn taken(offsets: Offsets, restarts: u32) -> Self {
+        Self {
+            state: CalibrationState::Calibrated,
+            offsets: Some(offsets),
+            restarts_at: restarts,
+        }
+    }
+
+    /// Follows the backend: a stored calibration is trusted if the counters kept counting since
+    /// it could have been taken (`kept`; `None`: not known yet) and dropped if not; one in use
+    /// is dropped when the count of counter restarts moves on.
+    pub fn follow_counters(&mut self, kept: Option<bool>, restarts: u32) {
+        let drop = match (self.state, kept) {
+            (CalibrationState::Checking, Some(true)) => {
+                self.state = CalibrationState::Calibrated;
+                self.restarts_at = restarts;
+                false
             }
-            _ => {}
+            (CalibrationState::Checking, Some(false)) => true,
+            (CalibrationState::Calibrated, _) => restarts != self.restarts_at,
+            _ => false,
+        };
+        if drop {
+            self.state = CalibrationState::Dropped;
+            self.offsets = None;
         }
     }
 }
@@ -449,16 +472,25 @@ mod tests {
         let o = Some(Offsets::default());
         let mut c = Calibration::at_start(o, false);
         assert_eq!(c.state, CalibrationState::Checking);
-        c.follow_counters(None);
+        c.follow_counters(None, 0);
         assert_eq!(c.state, CalibrationState::Checking);
-        c.follow_counters(Some(true));
+        c.follow_counters(Some(true), 0);
+        assert_eq!(c.state, CalibrationState::Calibrated);
+        c.follow_counters(Some(true), 0);
         assert_eq!(c.state, CalibrationState::Calibrated);
         // a drive booted again
-        c.follow_counters(Some(false));
+        c.follow_counters(Some(false), 1);
         assert_eq!((c.state, c.offsets), (CalibrationState::Dropped, None));
         let mut fresh = Calibration::at_start(o, false);
-        fresh.follow_counters(Some(false));
+        fresh.follow_counters(Some(false), 0);
         assert_eq!(fresh.state, CalibrationState::Dropped);
+        // taken on drives just powered on (their verdict: not kept since a configuration):
+        // good until one of them restarts
+        let mut now = Calibration::taken(Offsets::default(), 0);
+        now.follow_counters(Some(false), 0);
+        assert_eq!(now.state, CalibrationState::Calibrated);
+        now.follow_counters(Some(false), 1);
+        assert_eq!(now.state, CalibrationState::Dropped);
         assert_eq!(
             Calibration::at_start(None, true).state,
             CalibrationState::NotNeeded

@@ -130,8 +130,9 @@ pub struct CanConfig {
     /// The drives' consumer time for the master's heartbeat, ms (0x1016:01), at least two
     /// master periods: a drive that hears none for this long quick-stops (0x6007 = 3).
     pub drive_consumer_ms: u16,
-    /// Stop: the target velocities ramp to zero over this long, then the drives are disabled,
-    /// ms (shorter than `boot_timeout_ms`, which bounds the walk after a request).
+    /// Disable (the operator's, a reset's, a start's): the target velocities ramp to zero over
+    /// this long, then the drives are disabled, ms (shorter than `boot_timeout_ms`, which
+    /// bounds the walk after a request). A stop does not disable: it holds the leg.
     pub stop_ramp_ms: u32,
     /// The drives' quick stop deceleration, motor rpm/s (0x6085, `epos2` only): e-stop and a
     /// lost master brake on it.

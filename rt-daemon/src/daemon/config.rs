@@ -165,6 +165,13 @@ pub struct RobotParamsConfig {
     pub knee_spring_nm_per_rad: f64,
     /// The drives' largest motor velocity, rad/s (the controllers clamp every command to it).
     pub drive_max_velocity_radps: f64,
+    /// The hip's range [min, max], rad (the calibrated joint; past it by more than
+    /// `range_margin_rad` is a fault).
+    pub hip_range_rad: [f64; 2],
+    /// The knee's range [min, max], rad.
+    pub knee_range_rad: [f64; 2],
+    /// How far past its range a joint may read before the fault, rad.
+    pub range_margin_rad: f64,
 }
 
 impl Default for RobotParamsConfig {
@@ -179,6 +186,9 @@ impl Default for RobotParamsConfig {
             hip_spring_nm_per_rad: r.spring_nm_per_rad.hip,
             knee_spring_nm_per_rad: r.spring_nm_per_rad.knee,
             drive_max_velocity_radps: r.drive_max_velocity_radps,
+            hip_range_rad: [r.hip_range_rad.0, r.hip_range_rad.1],
+            knee_range_rad: [r.knee_range_rad.0, r.knee_range_rad.1],
+            range_margin_rad: r.range_margin_rad,
         }
     }
 }
@@ -324,6 +334,29 @@ impl DaemonConfig {
                 return bad(field, format!("must be positive and finite, got {v}"));
             }
         }
+        for (field, [lo, hi]) in [
+            ("robot_params.hip_range_rad", r.hip_range_rad),
+            ("robot_params.knee_range_rad", r.knee_range_rad),
+        ] {
+            if !(lo.is_finite()
+                && hi.is_finite()
+                && lo < hi
+                && hi - lo <= 2.0 * std::f64::consts::PI)
+            {
+                return bad(
+                    field,
+                    format!(
+                        "must be [min, max] with min < max, finite, at most a turn; got [{lo}, {hi}]"
+                    ),
+                );
+            }
+        }
+        if !(r.range_margin_rad.is_finite() && (0.0..=0.5).contains(&r.range_margin_rad)) {
+            return bad(
+                "robot_params.range_margin_rad",
+                format!("must be 0–0.5 rad, got {}", r.range_margin_rad),
+            );
+        }
         if !(r.foot_radius_m.is_finite() && r.foot_radius_m >= 0.0) {
             return bad(
                 "robot_params.foot_radius_m",
@@ -354,10 +387,7 @@ impl DaemonConfig {
     /// The controllers' safety limits on this robot (the drives' velocity limit; the joint
     /// ranges are controller-core's).
     pub fn safety_limits(&self) -> controller_core::safety::SafetyLimits {
-        controller_core::safety::SafetyLimits {
-            w_max_radps: self.robot_params.drive_max_velocity_radps,
-            ..Default::default()
-        }
+        super::executor::robot_limits(&self.robot_params())
     }
 
     /// The daemon's slow-motion settings on this robot.
@@ -378,6 +408,9 @@ impl DaemonConfig {
             gravity_mps2: r.gravity_mps2,
             spring_nm_per_rad: Joints::new(r.hip_spring_nm_per_rad, r.knee_spring_nm_per_rad),
             drive_max_velocity_radps: r.drive_max_velocity_radps,
+            hip_range_rad: (r.hip_range_rad[0], r.hip_range_rad[1]),
+            knee_range_rad: (r.knee_range_rad[0], r.knee_range_rad[1]),
+            range_margin_rad: r.range_margin_rad,
         }
     }
 }

@@ -39,6 +39,14 @@ pub struct RobotParams {
     /// The drives' largest motor velocity, rad/s: the controllers clamp every command to it
     /// (their safety limit), so no command asks a drive for more than it can do.
     pub drive_max_velocity_radps: f64,
+    /// The hip's range (min, max), rad: a motor or joint at its end may only move back; on a
+    /// calibrated robot a joint past it by more than `range_margin_rad` latches a fault.
+    pub hip_range_rad: (f64, f64),
+    /// The knee's range (min, max), rad.
+    pub knee_range_rad: (f64, f64),
+    /// How far past its range a calibrated joint may read before the fault (its end stop's
+    /// give, the encoder's noise), rad.
+    pub range_margin_rad: f64,
 }
 
 impl Default for RobotParams {
@@ -51,6 +59,10 @@ impl Default for RobotParams {
             spring_nm_per_rad: Joints::new(70.0, 70.0),
             // the default model's drives (ETH's StarlETH SEA joint: 10 rad/s)
             drive_max_velocity_radps: 10.0,
+            // the default model's joint stops
+            hip_range_rad: SafetyLimits::default().hip_range_rad,
+            knee_range_rad: SafetyLimits::default().knee_range_rad,
+            range_margin_rad: 0.05,
         }
     }
 }
@@ -184,6 +196,8 @@ pub struct Executor<B: Backend> {
     calibration: Calibration,
     /// How `calibrate` takes them.
     calibrating: CalibrationSection,
+    /// The joint and the angle of the last range fault (rad).
+    range_fault: Option<(controller_core::motion::Joint, f64)>,
 }
 
 impl<B: Backend> Executor<B> {
@@ -204,7 +218,13 @@ impl<B: Backend> Executor<B> {
             last_raw: NOT_READ,
             calibration: Calibration::at_start(None, B::SIMULATED),
             calibrating: CalibrationSection::default(),
+            range_fault: None,
         }
+    }
+
+    /// The joint and angle of the last range fault (for the status and the journal).
+    pub fn range_fault(&self) -> Option<(controller_core::motion::Joint, f64)> {
+        self.range_fault
     }
 
     /// The same executor with the joints' offsets `stored` at the last calibration (trusted
@@ -223,8 +243,10 @@ impl<B: Backend> Executor<B> {
     /// Once a cycle: the backend's verdict on its position counters (a stored calibration
     /// becomes trusted or is dropped).
     pub fn follow_counters(&mut self) {
-        self.calibration
-            .follow_counters(self.backend.counters_kept());
+        self.calibration.follow_counters(
+            self.backend.counters_kept(),
+            self.backend.counter_restarts(),
+        );
     }
 
     /// The operator's calibration: the offsets that make the last reading the reference pose
@@ -258,10 +280,7 @@ impl<B: Backend> Executor<B> {
             return Err(Refusal::Moving);
         }
         let offsets = Offsets::from_reference(&raw, reference);
-        self.calibration = Calibration {
-            state: CalibrationState::Calibrated,
-            offsets: Some(offsets),
-        };
+        self.calibration = Calibration::taken(offsets, self.backend.counter_restarts());
         // the held pose was taken in the old angles
         self.holder.release();
         Ok(offsets)
@@ -324,6 +343,13 @@ impl<B: Backend> Executor<B> {
     /// the faults the hold latched.
     pub fn hold_tick(&mut self, following: bool) -> Result<Faults, B::Error> {
         let s = self.read()?;
+        if let Some(f) = past_range(&self.robot, self.calibration.state, &s) {
+            self.range_fault = Some(f);
+            self.holder.release();
+            self.backend.write(&Command::SAFE)?;
+            self.backend.advance()?;
+            return Ok(Faults(range_fault_bit(f.0)));
+        }
         let cmd = if following {
             self.holder.step(&s, DT_S)
         } else {
@@ -382,10 +408,7 @@ impl<B: Backend> Executor<B> {
                     thrust_duration_s: s.thrust_duration_s,
                     start_height_m: s.start_height_m,
                     weight_n: r.mass_kg * r.gravity_mps2 - s.compensation_force_n,
-                    limits: SafetyLimits {
-                        w_max_radps: r.drive_max_velocity_radps,
-                        ..SafetyLimits::default()
-                    },
+                    limits: robot_limits(&r),
                     ..JumpConfig::default()
                 };
                 let mut policy = initial_jump_policy(cfg.thrust_duration_s);
@@ -429,10 +452,7 @@ impl<B: Backend> Executor<B> {
                     gravity_mps2: r.gravity_mps2,
                     compensation_force_n: s.compensation_force_n,
                     gravity_compensation_n: r.mass_kg * r.gravity_mps2 - s.compensation_force_n,
-                    limits: SafetyLimits {
-                        w_max_radps: r.drive_max_velocity_radps,
-                        ..SafetyLimits::default()
-                    },
+                    limits: robot_limits(&r),
                     ..HopConfig::default()
                 };
                 let policy = hop_policy(req.params()).map_err(|_| StartError::Controller)?;
@@ -543,6 +563,21 @@ impl<B: Backend> Executor<B> {
             self.last = s;
             s
         };
+        // a calibrated joint past its range: the rollout ends with the fault, nothing more is
+        // commanded
+        if let Some(f) = past_range(&self.robot, self.calibration.state, &s) {
+            self.range_fault = Some(f);
+            let samples = job.tick;
+            self.job = None;
+            self.backend.write(&Command::SAFE)?;
+            self.backend.advance()?;
+            return Ok(TickOutcome::Finished {
+                outcome: Outcome::Aborted,
+                faults: Faults(range_fault_bit(f.0)),
+                samples,
+                rejection: None,
+            });
+        }
         if let Some(gate) = job.gate.as_mut() {
             match gate.step(&s, self.holder.config(), &mut job.gate_safety, DT_S) {
                 GateStep::Pass => job.gate = None,
@@ -603,8 +638,10 @@ impl<B: Backend> Executor<B> {
             }
         };
         // the tick a jump's thrust begins: the leg still at the start posture and height (the
-        // prepare phase holds it there after the gate; on the robot a prepare that timed out
-        // before the leg settled does not count as there), or nothing is played
+        // prepare phase holds it there after the gate), or nothing is played. A prepare that
+        // timed out before the leg settled still starts: on the hardware twin's sensor noise
+        // (0.02 m/s on the base velocities, the settle threshold) no prepare ever settles, and
+        // the gate has seen the leg still at the posture already.
         if let Controller::Jump(c) = &job.controller
             && c.phase() != JumpPhase::Prepare
             && !job.thrust_begun
@@ -615,8 +652,7 @@ impl<B: Backend> Executor<B> {
             let z0 = req_start_height(c);
             let off = e.hip.abs() > cfg.check.tolerance_rad
                 || e.knee.abs() > cfg.check.tolerance_rad
-                || (s.z_m - z0).abs() > cfg.height_tolerance_m
-                || (!B::SIMULATED && c.record().prepare_timed_out);
+                || (s.z_m - z0).abs() > cfg.height_tolerance_m;
             if off {
                 self.backend.write(&Command::SAFE)?;
                 self.backend.advance()?;
@@ -727,11 +763,43 @@ const NOT_READ: Sensors = Sensors {
     motor_vel_radps: Joints::new(0.0, 0.0),
 };
 
-/// The controllers' safety limits on this robot (the drives' velocity limit).
-fn robot_limits(r: &RobotParams) -> SafetyLimits {
+/// The controllers' safety limits on this robot (the drives' velocity limit, the joint
+/// ranges).
+pub fn robot_limits(r: &RobotParams) -> SafetyLimits {
     SafetyLimits {
         w_max_radps: r.drive_max_velocity_radps,
+        hip_range_rad: r.hip_range_rad,
+        knee_range_rad: r.knee_range_rad,
         ..SafetyLimits::default()
+    }
+}
+
+/// On a calibrated robot, the joint of `s` past its range by more than the margin, and its
+/// angle (a simulation's joints have their own stops; uncalibrated angles mean nothing).
+fn past_range(
+    r: &RobotParams,
+    calibration: CalibrationState,
+    s: &Sensors,
+) -> Option<(controller_core::motion::Joint, f64)> {
+    use controller_core::motion::Joint;
+    if calibration != CalibrationState::Calibrated {
+        return None;
+    }
+    let m = r.range_margin_rad;
+    [
+        (Joint::Hip, s.joint_rad.hip, r.hip_range_rad),
+        (Joint::Knee, s.joint_rad.knee, r.knee_range_rad),
+    ]
+    .into_iter()
+    .find(|(_, q, (lo, hi))| !(*q >= lo - m && *q <= hi + m))
+    .map(|(j, q, _)| (j, q))
+}
+
+/// The daemon's fault bit of a joint out of its range.
+pub fn range_fault_bit(joint: controller_core::motion::Joint) -> u32 {
+    match joint {
+        controller_core::motion::Joint::Hip => super::rt::daemon_faults::RANGE_HIP,
+        controller_core::motion::Joint::Knee => super::rt::daemon_faults::RANGE_KNEE,
     }
 }
 

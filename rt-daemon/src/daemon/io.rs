@@ -723,6 +723,16 @@ pub fn io_loop(
         if let Some(w) = &settings.state {
             let now = kept(shared.latched());
             if now != kept_state {
+                let range = daemon_faults::RANGE_HIP | daemon_faults::RANGE_KNEE;
+                if now.faults & range != 0 && kept_state.faults & range == 0 {
+                    log(format_args!(
+                        "{} at {:+.3} rad (robot_params' range, its margin included)",
+                        daemon_faults::names(now.faults & range)
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                        f64::from_bits(shared.range_fault_rad.load(Ordering::Acquire))
+                    ));
+                }
                 if now.mode != kept_state.mode || now.reason != kept_state.reason {
                     log(format_args!(
                         "mode {}{}",
@@ -859,6 +869,7 @@ pub fn io_loop(
                     0
                 },
                 calibration_offsets_rad: cal_offsets,
+                range_fault_rad: f64::from_bits(shared.range_fault_rad.load(Ordering::Acquire)),
                 stats: shared.stats.summary(),
                 commands: shared.stats.command_summary(),
             };

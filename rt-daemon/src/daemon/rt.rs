@@ -49,14 +49,20 @@ pub mod daemon_faults {
     pub const START: u32 = 1 << 18;
     /// The state file could not be written: a latch would not survive a restart.
     pub const STATE_FILE: u32 = 1 << 19;
+    /// The calibrated hip joint went past its range (the angle in the status).
+    pub const RANGE_HIP: u32 = 1 << 20;
+    /// The calibrated knee joint went past its range.
+    pub const RANGE_KNEE: u32 = 1 << 21;
 
     /// The names of the daemon's bits set in `faults`, then controller-core's.
     pub fn names(faults: u32) -> impl Iterator<Item = &'static str> {
-        const NAMES: [(u32, &str); 9] = [
+        const NAMES: [(u32, &str); 11] = [
             (BACKEND, "backend"),
             (ESTOP, "e-stop"),
             (START, "rollout could not start"),
             (STATE_FILE, "state file unwritable"),
+            (RANGE_HIP, "hip out of range"),
+            (RANGE_KNEE, "knee out of range"),
             (1 << 0, "non-finite sensor"),
             (1 << 1, "over-torque hip"),
             (1 << 2, "over-torque knee"),
@@ -153,6 +159,8 @@ pub struct Shared {
     /// [`CalibrationState`] code in bits 0–7, the last calibrate's refusal in bits 8–15;
     /// written by the RT thread every cycle.
     calibration: AtomicU32,
+    /// The joint angle of the last range fault as `f64` bits (NaN: none).
+    pub range_fault_rad: AtomicU64,
     /// Calibrations taken since start (the I/O thread writes the file when it changes).
     pub calibration_seq: AtomicU32,
     /// The offsets in use as `f64` bits (hip motor, hip joint, knee motor, knee joint),
@@ -194,6 +202,7 @@ impl Shared {
             motion: AtomicU32::new(0),
             pose: std::array::from_fn(|_| AtomicU64::new(f64::NAN.to_bits())),
             calibration: AtomicU32::new(CalibrationState::None as u32),
+            range_fault_rad: AtomicU64::new(f64::NAN.to_bits()),
             calibration_seq: AtomicU32::new(0),
             calibration_offsets: Default::default(),
         }
@@ -648,6 +657,9 @@ pub fn rt_loop<B: Backend>(
                     rejection: None,
                 }) => {
                     let guard = active.take().expect("a rollout is active");
+                    if let Some((_, q)) = exec.range_fault() {
+                        shared.range_fault_rad.store(q.to_bits(), Ordering::Release);
+                    }
                     if faults.any() && !B::SIMULATED {
                         // the fault first: nobody may see Idle beside a faulted trace
                         shared.faults.fetch_or(faults.0, Ordering::AcqRel);
@@ -680,7 +692,10 @@ pub fn rt_loop<B: Backend>(
                 }
                 Ok(f) if f.any() && !B::SIMULATED => {
                     // the held leg tripped the safety limits (over-torque, a non-finite
-                    // reading): latched like a rollout's
+                    // reading, a joint past its range): latched like a rollout's
+                    if let Some((_, q)) = exec.range_fault() {
+                        shared.range_fault_rad.store(q.to_bits(), Ordering::Release);
+                    }
                     shared.faults.fetch_or(f.0, Ordering::AcqRel);
                     if shared.mode() != Mode::Fault {
                         shared.enter(Mode::Fault, ModeReason::Controller);

@@ -18,7 +18,9 @@
 //!   beside as `….bad` for inspection;
 //! - `clean_shutdown = false` → `Fault` ([`ModeReason::UncleanExit`]), with whatever was latched;
 //! - a clean shutdown in `Fault` → `Fault` with its reason; with the e-stop latched → `Stopped`
-//!   with the e-stop; `Stopped` otherwise (a stop command, a reset awaiting enable) → `Stopped`;
+//!   with the e-stop; `Stopped` otherwise → `Stopped`, a leg that was held (a stop, the
+//!   operator's hold or motion, a rejected start) awaiting enable (no start holds a leg by
+//!   itself), a disabled one disabled;
 //!   `Idle` → `Idle` on the simulated backend, and on a real one (CAN) `Stopped`
 //!   ([`ModeReason::AwaitingEnable`]): no start walks the robot's drives to operation enabled
 //!   with nobody there, unless `[can] enable_at_start` says so.
