@@ -161,9 +161,30 @@ fn the_joints_need_a_calibration_which_lasts_while_the_drives_keep_power() {
     let (code, err) = r.ctl("stand");
     assert_eq!(code, 1, "{err}");
     assert!(err.contains("not calibrated"), "{err}");
-    // the drives are not enabled (first start): the springs are unloaded
-    let (code, err) = r.ctl("calibrate");
+    let (code, err) = r.ctl("enable");
+    assert_eq!(
+        code,
+        0,
+        "enable holds the leg where it is: {err}\n{}",
+        r.logs()
+    );
+    let (ok, out, err) = tests::learner(&["eval", "--task", "vertical-jump", "--robot", &r.name]);
+    assert!(!ok, "a rollout ran uncalibrated: {out}");
+    assert!(err.contains("not calibrated"), "{err}\n{}", r.logs());
+    // calibrated with the drives not enabled: the springs unloaded
+    let (code, err) = r.ctl("disable");
     assert_eq!(code, 0, "{err}\n{}", r.logs());
+    // (refused while the leg still settles after the disable: asked until it is still)
+    let start = std::time::Instant::now();
+    loop {
+        let (code, err) = r.ctl("calibrate");
+        if code == 0 {
+            break;
+        }
+        assert!(err.contains("moves"), "{err}\n{}", r.logs());
+        assert!(start.elapsed() < GUEST_WAIT, "{err}\n{}", r.logs());
+        std::thread::sleep(Duration::from_millis(500));
+    }
     let file = r.state.path().join(format!("{}.calibration.toml", r.name));
     assert!(file.exists(), "no calibration file\n{}", r.logs());
     assert_eq!(r.status()["calibration"], "calibrated");
