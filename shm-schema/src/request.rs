@@ -201,7 +201,7 @@ pub enum RejectReason {
     StartPoseNotReached = 12,
     /// The hop starts hanging with its foot above the ground, which the robot cannot get to
     /// by itself, and the measured base height is not there. Detail: the measured and the
-    /// needed base height in mm, bits 0–15 and 16–31, each an `i16` ([`Rejection::heights`]).
+    /// needed base height in mm, bits 0–15 and 16–31, each an `i16` ([`Rejection::base_height`]).
     HangingStartMissing = 13,
     /// A jump starts standing, and with the joints at the start posture the base is not at
     /// the start height (the foot is not on the ground). Detail as for

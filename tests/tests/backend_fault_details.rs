@@ -148,7 +148,7 @@ fn ctl_json(shared: &Shared) -> serde_json::Value {
     let status = Status {
         schema_version: SCHEMA_VERSION,
         mode: Mode::Fault as u32,
-        faults: rt_daemon::daemon::rt::daemon_faults::BACKEND,
+        faults: rt_daemon::daemon::daemon_faults::BACKEND,
         realtime_priority: 0,
         heartbeat: 1,
         rollouts: 0,
@@ -306,7 +306,7 @@ fn an_emcy_shows_its_code_and_register() {
     // the operator's reset, as the RT thread takes it (the fault's bit latched, as the loop
     // latches it beside the code)
     shared.faults.fetch_or(
-        rt_daemon::daemon::rt::daemon_faults::BACKEND,
+        rt_daemon::daemon::daemon_faults::BACKEND,
         std::sync::atomic::Ordering::AcqRel,
     );
     rt_daemon::daemon::rt::apply_commands(rt_daemon::daemon::handoff::CommandFlags::RESET, &shared);

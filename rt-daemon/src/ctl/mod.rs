@@ -290,7 +290,7 @@ pub fn done(kind: CommandKind, s: &Status) -> bool {
     let mode = Mode::from_code(s.mode);
     match kind {
         CommandKind::Stop => matches!(mode, Some(Mode::Stopped | Mode::Fault)),
-        CommandKind::EStop => s.faults & crate::daemon::rt::daemon_faults::ESTOP != 0,
+        CommandKind::EStop => s.faults & crate::daemon::daemon_faults::ESTOP != 0,
         CommandKind::Reset => s.faults == 0 && s.backend_fault == 0 && mode != Some(Mode::Fault),
         // and the drives followed (on CAN: every drive walked to operation enabled)
         CommandKind::Enable => {

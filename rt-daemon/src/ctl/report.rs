@@ -1,7 +1,7 @@
 //! The status as the operator sees it: a report built from one [`Status`], printed for people
 //! or as JSON.
 
-use crate::daemon::rt::daemon_faults;
+use crate::daemon::daemon_faults;
 use canopen::master::{ErrorHistory, MasterFault};
 use serde::Serialize;
 use shm_schema::{Mode, ModeReason, MotionKind, Status};

@@ -30,7 +30,6 @@
 //! `Calibrated` or `Dropped`; a drive that boots again while the daemon runs drops it too.
 //! Until it is `Calibrated`, the robot refuses rollouts and motions.
 
-use super::state_file;
 use controller_core::{Joints, Sensors};
 use serde::{Deserialize, Serialize};
 use shm_schema::CalibrationState;
@@ -334,7 +333,7 @@ pub fn write(path: &Path, record: &CalibrationRecord) -> Result<(), CalibrationF
         source,
     };
     let text = toml::to_string(record).map_err(|e| err(std::io::Error::other(e)))?;
-    state_file::write_text_atomic(
+    super::atomic_file::write_text_atomic(
         path,
         "# rt-daemon's joint calibration (rt-daemon ctl calibrate); written by the daemon, do not edit\n",
         &text,

@@ -7,7 +7,7 @@
 //! at the configured bitrate (`canopen::busload`, worst-case bit stuffing, 70 % of a 1 ms
 //! cycle).
 
-use super::config::ConfigError;
+use super::config_error::ConfigError;
 use super::sensor_config::SensorsConfig;
 use canopen::NodeId;
 use canopen::busload::{Budget, BusLoad, BusLoadError};

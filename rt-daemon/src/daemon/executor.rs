@@ -798,8 +798,8 @@ fn past_range(
 /// The daemon's fault bit of a joint out of its range.
 pub fn range_fault_bit(joint: controller_core::motion::Joint) -> u32 {
     match joint {
-        controller_core::motion::Joint::Hip => super::rt::daemon_faults::RANGE_HIP,
-        controller_core::motion::Joint::Knee => super::rt::daemon_faults::RANGE_KNEE,
+        controller_core::motion::Joint::Hip => super::daemon_faults::RANGE_HIP,
+        controller_core::motion::Joint::Knee => super::daemon_faults::RANGE_KNEE,
     }
 }
 

@@ -20,8 +20,9 @@
 //! held by the daemon, no tunnel could bridge anyway.) A failed publish is
 //! logged and the daemon goes on serving; only losing the ports at start ends it.
 
+use super::daemon_faults;
 use super::handoff::CommandFlags;
-use super::rt::{Shared, daemon_faults};
+use super::rt::Shared;
 use super::sd_notify::SdNotify;
 use super::state_file::{Latched, StateRecord, Writer};
 use super::trace_lender::Lender;

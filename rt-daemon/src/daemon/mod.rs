@@ -8,9 +8,12 @@
 //! thread owns the ports, validates everything it receives and publishes what the RT thread
 //! hands over.
 
+pub(crate) mod atomic_file;
 pub mod calibration;
 pub mod can_config;
 pub mod config;
+pub mod config_error;
+pub mod daemon_faults;
 pub mod executor;
 pub mod handoff;
 pub(crate) mod io;
@@ -207,7 +210,7 @@ fn open_state(
         &state_file::StateRecord::new(&config.robot, &latched, false),
     ) {
         eprintln!("rt-daemon: {e}; starting in fault (the state could not survive a restart)");
-        latched.faults |= rt::daemon_faults::STATE_FILE;
+        latched.faults |= daemon_faults::STATE_FILE;
         latched.mode = Mode::Fault;
         latched.reason = shm_schema::ModeReason::StateFileUnwritable;
     }

@@ -2,7 +2,7 @@
 //! lower and jog) and to a rollout's start posture (the start-pose gate), see
 //! [`super::motion`].
 
-use super::config::ConfigError;
+use super::config_error::ConfigError;
 use super::executor::RobotParams;
 use super::motion::MotionConfig;
 use controller_core::Joints;

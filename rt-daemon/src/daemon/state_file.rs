@@ -35,10 +35,9 @@
 //! robot, never in fault as "foreign". A version above [`VERSION`] is foreign (a downgrade
 //! does not guess at a newer layout).
 
-use super::rt::daemon_faults;
+use super::daemon_faults;
 use serde::{Deserialize, Serialize};
 use shm_schema::{Mode, ModeReason};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -316,28 +315,12 @@ pub fn write_atomic(path: &Path, record: &StateRecord) -> Result<(), StateFileEr
         source,
     };
     let text = toml::to_string(record).map_err(|e| err(std::io::Error::other(e)))?;
-    write_text_atomic(
+    super::atomic_file::write_text_atomic(
         path,
         "# rt-daemon's latched state (faults, e-stop, clean shutdown); written by the daemon, do not edit\n",
         &text,
     )
     .map_err(err)
-}
-
-/// Writes `header` then `text` to `path` atomically: a new temporary file beside it (created
-/// exclusively, mode 0600), fsync, rename over `path`, fsync of the directory. The daemon's
-/// state and calibration files.
-pub fn write_text_atomic(path: &Path, header: &str, text: &str) -> std::io::Result<()> {
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".rt-daemon-")
-        .suffix(".tmp")
-        .tempfile_in(dir)?;
-    tmp.write_all(header.as_bytes())?;
-    tmp.write_all(text.as_bytes())?;
-    tmp.as_file().sync_all()?;
-    tmp.persist(path).map_err(|e| e.error)?;
-    std::fs::File::open(dir).and_then(|d| d.sync_all())
 }
 
 /// Moves a file that could not be used aside (`….bad`) so that it can be inspected; the
