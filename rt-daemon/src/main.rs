@@ -371,6 +371,10 @@ fn ctl(
             shm_schema::Command::jog(joint, velocity, for_s, 0)
         }
     };
+    if !motion_wait.is_finite() {
+        eprintln!("rt-daemon ctl: --wait-s must be a finite number of seconds");
+        return ExitCode::from(Outcome::Fault as u8);
+    }
     let motion_wait = std::time::Duration::from_secs_f64(motion_wait.clamp(0.0, 600.0));
     ExitCode::from(
         rt_daemon::ctl::command(&robot, kind, format, timeout, motion_wait, timing) as u8,
