@@ -6,7 +6,7 @@
 
 use libfuzzer_sys::fuzz_target;
 use shm_schema::{
-    Command, CommandKind, MAX_PARAMS, MAX_TRACE_SAMPLES, Mode, ModeReason, Outcome, RejectReason,
+    Command, CommandKind, JogJoint, MAX_PARAMS, MAX_TRACE_SAMPLES, Mode, ModeReason, Outcome, RejectReason,
     RolloutRequest, SCHEMA_VERSION, SettingsRange, Status, Task, TraceHeader,
 };
 
@@ -24,16 +24,45 @@ fn from_bytes<T: Copy>(data: &[u8]) -> T {
 
 fn command(data: &[u8]) {
     let c: Command = from_bytes(data);
+    let jog_ok = |c: &Command| {
+        JogJoint::from_code(c.joint).is_some()
+            && c.velocity_radps.is_finite()
+            && c.duration_s.is_finite()
+            && c.duration_s >= 0.0
+    };
     match c.validate() {
         Ok(kind) => {
             assert_eq!(c.schema_version, SCHEMA_VERSION);
             assert_eq!(kind as u32, c.kind);
             assert_eq!(CommandKind::from_code(c.kind), Some(kind));
-            let back = Command::new(kind, c.sent_ns);
-            assert_eq!(back, c, "a valid command round-trips its fields");
+            if kind == CommandKind::Jog {
+                // a jog carries a joint and finite numbers (the daemon bounds them)
+                assert!(jog_ok(&c), "{c:?}");
+                let joint = c.jog_joint().expect("a valid jog names its joint");
+                let back = Command::jog(joint, c.velocity_radps, c.duration_s, c.sent_ns);
+                assert_eq!(
+                    (back.joint, back.velocity_radps.to_bits(), back.duration_s.to_bits()),
+                    (c.joint, c.velocity_radps.to_bits(), c.duration_s.to_bits()),
+                    "a valid jog round-trips its arguments"
+                );
+            } else {
+                // the other kinds ignore the jog's fields
+                let back = Command::new(kind, c.sent_ns);
+                assert_eq!(
+                    (back.schema_version, back.kind, back.sent_ns),
+                    (c.schema_version, c.kind, c.sent_ns),
+                    "a valid command round-trips its fields"
+                );
+                assert_eq!(c.jog_joint(), None);
+            }
         }
         Err(e) => {
-            assert!(c.schema_version != SCHEMA_VERSION || CommandKind::from_code(c.kind).is_none());
+            assert!(
+                c.schema_version != SCHEMA_VERSION
+                    || CommandKind::from_code(c.kind).is_none()
+                    || (c.kind == CommandKind::Jog as u32 && !jog_ok(&c)),
+                "{c:?}: {e}"
+            );
             assert!(!e.to_string().is_empty());
         }
     }
