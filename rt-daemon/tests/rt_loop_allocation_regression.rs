@@ -20,6 +20,28 @@ use std::time::{Duration, Instant};
 #[global_allocator]
 static ALLOCATOR: CountingAlloc = CountingAlloc;
 
+/// Posts a rollout of `task` (its initial policy) and waits for its trace's header.
+fn rollout(shared: &Shared, task: Task) -> shm_schema::TraceHeader {
+    let params = match task {
+        Task::Hop => controller_core::hop::INITIAL_HOP_THETA.to_vec(),
+        _ => controller_core::jump::INITIAL_JUMP_THETA.to_vec(),
+    };
+    let req = RolloutRequest::new(task, 7, &params)
+        .validate()
+        .expect("valid");
+    assert!(shared.mailbox.post(&req));
+    shared.wake_rt();
+    let start = Instant::now();
+    loop {
+        if let Some(mut g) = shared.trace.begin_read() {
+            let (h, _) = g.data();
+            return *h;
+        }
+        assert!(start.elapsed() < Duration::from_secs(60), "no trace");
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
 #[test]
 fn the_loop_allocates_nothing_and_takes_no_page_faults() {
     // first, the counter can see an allocation at all
@@ -57,28 +79,12 @@ fn the_loop_allocates_nothing_and_takes_no_page_faults() {
         .expect("a thread");
     let _ = shared.rt_thread.set(rt.thread().clone());
 
-    let run = |task: Task| -> (Outcome, u32) {
-        let params = match task {
-            Task::Hop => controller_core::hop::INITIAL_HOP_THETA.to_vec(),
-            _ => controller_core::jump::INITIAL_JUMP_THETA.to_vec(),
-        };
-        let req = RolloutRequest::new(task, 7, &params)
-            .validate()
-            .expect("valid");
-        assert!(shared.mailbox.post(&req));
-        shared.wake_rt();
-        let start = Instant::now();
-        loop {
-            if let Some(mut g) = shared.trace.begin_read() {
-                let (h, _) = g.data();
-                return (
-                    Outcome::from_code(h.outcome).expect("an outcome"),
-                    h.sample_count,
-                );
-            }
-            assert!(start.elapsed() < Duration::from_secs(60), "no trace");
-            std::thread::sleep(Duration::from_millis(1));
-        }
+    let run = |task: Task| {
+        let h = rollout(&shared, task);
+        (
+            Outcome::from_code(h.outcome).expect("an outcome"),
+            h.sample_count,
+        )
     };
     for task in [
         Task::VerticalJump,
@@ -191,25 +197,9 @@ fn the_hold_the_motions_and_the_gate_allocate_nothing() {
     wait("jog", &held);
     raise(CommandFlags::ENABLE);
     wait("enable", &|| shared.mode() == Mode::Idle);
-    let run = |task: Task| -> (Outcome, u32) {
-        let params = match task {
-            Task::Hop => controller_core::hop::INITIAL_HOP_THETA.to_vec(),
-            _ => controller_core::jump::INITIAL_JUMP_THETA.to_vec(),
-        };
-        let req = RolloutRequest::new(task, 7, &params)
-            .validate()
-            .expect("valid");
-        assert!(shared.mailbox.post(&req));
-        shared.wake_rt();
-        let start = Instant::now();
-        loop {
-            if let Some(mut g) = shared.trace.begin_read() {
-                let (h, _) = g.data();
-                return (Outcome::from_code(h.outcome).expect("an outcome"), h.reason);
-            }
-            assert!(start.elapsed() < Duration::from_secs(30), "no trace");
-            std::thread::sleep(Duration::from_millis(2));
-        }
+    let run = |task: Task| {
+        let h = rollout(&shared, task);
+        (Outcome::from_code(h.outcome).expect("an outcome"), h.reason)
     };
     // the jump from where the stand and jog left the leg: through the gate
     let (outcome, _) = run(Task::VerticalJump);

@@ -288,14 +288,12 @@ impl<B: Backend> Executor<B> {
 
     /// This tick's reading, calibrated.
     fn read(&mut self) -> Result<Sensors, B::Error> {
-        let raw = self.backend.read()?;
-        self.last_raw = raw;
-        let mut s = raw;
-        if let Some(o) = &self.calibration.offsets {
-            o.apply(&mut s);
-        }
-        self.last = s;
-        Ok(s)
+        calibrated_read(
+            &mut self.backend,
+            &self.calibration,
+            &mut self.last_raw,
+            &mut self.last,
+        )
     }
 
     /// The same executor with `motion` for the hold, the operator's motions and the start-pose
@@ -553,16 +551,13 @@ impl<B: Backend> Executor<B> {
         {
             self.pending = Some((snap, c.clone()));
         }
-        let s = {
-            let raw = self.backend.read()?;
-            self.last_raw = raw;
-            let mut s = raw;
-            if let Some(o) = &self.calibration.offsets {
-                o.apply(&mut s);
-            }
-            self.last = s;
-            s
-        };
+        // (the fields apart from `job`, which is borrowed: what `read` does)
+        let s = calibrated_read(
+            &mut self.backend,
+            &self.calibration,
+            &mut self.last_raw,
+            &mut self.last,
+        )?;
         // a calibrated joint past its range: the rollout ends with the fault, nothing more is
         // commanded
         if let Some(f) = past_range(&self.robot, self.calibration.state, &s) {
@@ -772,6 +767,24 @@ pub fn robot_limits(r: &RobotParams) -> SafetyLimits {
         knee_range_rad: r.knee_range_rad,
         ..SafetyLimits::default()
     }
+}
+
+/// `backend`'s reading of this tick with `calibration`'s offsets applied; the raw and the
+/// calibrated reading kept in `last_raw` and `last`.
+fn calibrated_read<B: Backend>(
+    backend: &mut B,
+    calibration: &Calibration,
+    last_raw: &mut Sensors,
+    last: &mut Sensors,
+) -> Result<Sensors, B::Error> {
+    let raw = backend.read()?;
+    *last_raw = raw;
+    let mut s = raw;
+    if let Some(o) = &calibration.offsets {
+        o.apply(&mut s);
+    }
+    *last = s;
+    Ok(s)
 }
 
 /// On a calibrated robot, the joint of `s` past its range by more than the margin, and its
