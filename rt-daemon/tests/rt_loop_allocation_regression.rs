@@ -20,6 +20,31 @@ use std::time::{Duration, Instant};
 #[global_allocator]
 static ALLOCATOR: CountingAlloc = CountingAlloc;
 
+/// The RT loop on `backend` in a thread of its own, until `shared.shutdown`.
+fn spawn_rt(
+    shared: &Arc<Shared>,
+    backend: SimBackend,
+    clock: Clock,
+    warmup_cycles: u64,
+) -> std::thread::JoinHandle<()> {
+    let rt_shared = Arc::clone(shared);
+    std::thread::Builder::new()
+        .stack_size(1 << 20)
+        .spawn(move || {
+            let mut exec = Executor::new(backend, RobotParams::default(), 30_000);
+            rt_loop(
+                &mut exec,
+                &rt_shared,
+                clock,
+                LoopLimits {
+                    max_cycles: None,
+                    warmup_cycles,
+                },
+            );
+        })
+        .expect("a thread")
+}
+
 /// Posts a rollout of `task` (its initial policy) and waits for its trace's header.
 fn rollout(shared: &Shared, task: Task) -> shm_schema::TraceHeader {
     let params = match task {
@@ -61,22 +86,7 @@ fn the_loop_allocates_nothing_and_takes_no_page_faults() {
     let options = SimOptions::for_model(&model);
     let backend = SimBackend::new(Simulator::new(model, options, Default::default()));
     let before = watched_allocations();
-    let rt_shared = Arc::clone(&shared);
-    let rt = std::thread::Builder::new()
-        .stack_size(1 << 20)
-        .spawn(move || {
-            let mut exec = Executor::new(backend, RobotParams::default(), 30_000);
-            rt_loop(
-                &mut exec,
-                &rt_shared,
-                Clock::Freerun,
-                LoopLimits {
-                    max_cycles: None,
-                    warmup_cycles: 2000,
-                },
-            );
-        })
-        .expect("a thread");
+    let rt = spawn_rt(&shared, backend, Clock::Freerun, 2000);
     let _ = shared.rt_thread.set(rt.thread().clone());
 
     let run = |task: Task| {
@@ -160,22 +170,7 @@ fn the_hold_the_motions_and_the_gate_allocate_nothing() {
     let mut backend = SimBackend::new(sim);
     backend.start = rt_daemon::backend::SimStart::AsLeft;
     let before = watched_allocations();
-    let rt_shared = Arc::clone(&shared);
-    let rt = std::thread::Builder::new()
-        .stack_size(1 << 20)
-        .spawn(move || {
-            let mut exec = Executor::new(backend, RobotParams::default(), 30_000);
-            rt_loop(
-                &mut exec,
-                &rt_shared,
-                Clock::Realtime,
-                LoopLimits {
-                    max_cycles: None,
-                    warmup_cycles: 500,
-                },
-            );
-        })
-        .expect("a thread");
+    let rt = spawn_rt(&shared, backend, Clock::Realtime, 500);
     let raise = |flag: u32| {
         shared.raise_command(flag, 0);
         shared.wake_rt();

@@ -286,6 +286,27 @@ impl<B: Backend> Executor<B> {
         Ok(offsets)
     }
 
+    /// Ends the running rollout in this tick, before its controller's command: `cmd` goes out
+    /// instead, the tick passes, and the rollout is over with `samples` written.
+    fn end_early(
+        &mut self,
+        cmd: Command,
+        outcome: Outcome,
+        faults: Faults,
+        samples: usize,
+        rejection: Option<Rejection>,
+    ) -> Result<TickOutcome, B::Error> {
+        self.job = None;
+        self.backend.write(&cmd)?;
+        self.backend.advance()?;
+        Ok(TickOutcome::Finished {
+            outcome,
+            faults,
+            samples,
+            rejection,
+        })
+    }
+
     /// This tick's reading, calibrated.
     fn read(&mut self) -> Result<Sensors, B::Error> {
         calibrated_read(
@@ -563,15 +584,8 @@ impl<B: Backend> Executor<B> {
         if let Some(f) = past_range(&self.robot, self.calibration.state, &s) {
             self.range_fault = Some(f);
             let samples = job.tick;
-            self.job = None;
-            self.backend.write(&Command::SAFE)?;
-            self.backend.advance()?;
-            return Ok(TickOutcome::Finished {
-                outcome: Outcome::Aborted,
-                faults: Faults(range_fault_bit(f.0)),
-                samples,
-                rejection: None,
-            });
+            let faults = Faults(range_fault_bit(f.0));
+            return self.end_early(Command::SAFE, Outcome::Aborted, faults, samples, None);
         }
         if let Some(gate) = job.gate.as_mut() {
             match gate.step(&s, self.holder.config(), &mut job.gate_safety, DT_S) {
@@ -582,29 +596,21 @@ impl<B: Backend> Executor<B> {
                     job.recording = None;
                     self.pending = None;
                     let faults = job.gate_safety.faults();
+                    if faults.any() {
+                        return self.end_early(cmd, Outcome::Aborted, faults, 0, None);
+                    }
                     self.backend.write(&cmd)?;
                     self.backend.advance()?;
-                    if faults.any() {
-                        self.job = None;
-                        return Ok(TickOutcome::Finished {
-                            outcome: Outcome::Aborted,
-                            faults,
-                            samples: 0,
-                            rejection: None,
-                        });
-                    }
                     return Ok(TickOutcome::Running);
                 }
                 GateStep::Reject(rejection, cmd) => {
-                    self.backend.write(&cmd)?;
-                    self.backend.advance()?;
-                    self.job = None;
-                    return Ok(TickOutcome::Finished {
-                        outcome: Outcome::Rejected,
-                        faults: Faults::NONE,
-                        samples: 0,
-                        rejection: Some(rejection),
-                    });
+                    return self.end_early(
+                        cmd,
+                        Outcome::Rejected,
+                        Faults::NONE,
+                        0,
+                        Some(rejection),
+                    );
                 }
             }
         }
@@ -649,15 +655,14 @@ impl<B: Backend> Executor<B> {
                 || e.knee.abs() > cfg.check.tolerance_rad
                 || (s.z_m - z0).abs() > cfg.height_tolerance_m;
             if off {
-                self.backend.write(&Command::SAFE)?;
-                self.backend.advance()?;
-                self.job = None;
-                return Ok(TickOutcome::Finished {
-                    outcome: Outcome::Rejected,
-                    faults: Faults::NONE,
-                    samples: 0,
-                    rejection: Some(Rejection::start_pose(e.hip, e.knee)),
-                });
+                let rejection = Some(Rejection::start_pose(e.hip, e.knee));
+                return self.end_early(
+                    Command::SAFE,
+                    Outcome::Rejected,
+                    Faults::NONE,
+                    0,
+                    rejection,
+                );
             }
         }
         let i = job.tick;
